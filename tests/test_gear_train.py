@@ -1,0 +1,279 @@
+"""GearTrain FMU against its Modelica specification (rumoca), analytic results and DESIGN.md's
+sanity numbers, for both mesh models (1 = quasi-static, 2 = compliant)."""
+
+import math
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi2 import FMU2Slave
+from fmpy.validation import validate_fmu
+
+from conftest import fmu
+from modelica import max_relative_error, simulate_modelica
+
+# DESIGN.md "Plant parameters", computed here independently of the model
+J_MOTOR, B_MOTOR = 1.03e-6, 2e-7                  # motor row (rotor)
+RATIO, R_B1, K_MESH, ZETA = 10.0, 5e-3, 1e8, 0.07  # spur gear pair
+ETA_G, J_GEAR, BACKLASH = 0.98, 2e-5, 5e-5
+LEAD, ETA_S = 2e-3, 0.35                          # lead screw Tr8x2
+M_C, C_C, F_C = 0.2, 20.0, 1.0                    # carriage
+X_MAX = 0.01
+L = LEAD / (2 * math.pi)
+J_GT = J_GEAR + M_C * L**2
+J_EQ = J_MOTOR + J_GT / RATIO**2
+R_MOTOR, K_T = 2.18, 23.4e-3                      # motor row (ServoMotor)
+
+MODELS = {"quasi-static": 1, "compliant": 2}
+
+
+def gear() -> str:
+    return fmu("GearTrain")
+
+
+def harness(tau: float, f: float, mesh_model: int, **params) -> str:
+    mods = "".join(f", {k} = {v!r}" for k, v in params.items())
+    return f"model GearHarness GearTrain gear(tau = {tau!r}, f = {f!r}, mesh_model = {mesh_model}{mods}); end GearHarness;"
+
+
+def simulate(stop, dt, tau=0.0, f=0.0, output=("w", "phi", "x", "v"), **start_values):
+    return simulate_fmu(gear(), stop_time=stop, step_size=dt, output_interval=dt,
+                        start_values={"tau": tau, "f": f, **start_values}, output=list(output))
+
+
+class Slave:
+    """The FMU driven by hand (inputs changed every macro step), for the loops FMPy cannot express."""
+
+    def __init__(self, path, **parameters):
+        self.md = read_model_description(path)
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.types = {v.name: v.type for v in self.md.modelVariables}
+        self.dir = extract(path)
+        self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                           modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="test")
+        self.s.instantiate()
+        self.s.setupExperiment(startTime=0.0)
+        self.s.enterInitializationMode()
+        for name, value in parameters.items():
+            if self.types[name] == "Integer":
+                self.s.setInteger([self.vr[name]], [int(value)])
+            else:
+                self.s.setReal([self.vr[name]], [float(value)])
+        self.s.exitInitializationMode()
+
+    def get(self, *names):
+        return self.s.getReal([self.vr[n] for n in names])
+
+    def set(self, **values):
+        self.s.setReal([self.vr[n] for n in values], list(values.values()))
+
+    def close(self):
+        self.s.terminate()
+        self.s.freeInstance()
+
+
+# ---- the FMU against its Modelica specification (rumoca) --------------------------------------------
+
+
+@pytest.mark.parametrize("tau", [0.02, 0.05])
+def test_quasi_static_matches_modelica(tau):
+    stop, dt = 0.02, 1e-4
+    ref = simulate_modelica(harness(tau, 0.0, 1), "GearHarness", stop, dt)
+    res = simulate(stop, dt, tau=tau, mesh_model=1, solver_step=2e-6)
+    for name in ("w", "phi", "x", "v"):
+        reference = np.interp(res["time"], ref["time"], ref[f"gear.{name}"])
+        assert max_relative_error(res[name], reference) <= 1e-4, name
+
+
+def test_compliant_matches_modelica():
+    # flanks touching at the start: the mesh stays in contact (no vibro-impact in the backlash,
+    # whose impact sequence is too sensitive for a 1e-4 comparison); the 19 kHz mode is resolved
+    stop, dt, tau = 0.01, 1e-5, 0.05
+    params = {"deflection_start": BACKLASH / 2}
+    ref = simulate_modelica(harness(tau, 0.0, 2, **params), "GearHarness", stop, dt)
+    res = simulate(stop, dt, tau=tau, mesh_model=2, solver_step=1e-6, **params)
+    for name in ("w", "phi", "x", "v"):
+        reference = np.interp(res["time"], ref["time"], ref[f"gear.{name}"])
+        assert max_relative_error(res[name], reference) <= 1e-4, name
+
+
+def test_compliant_agrees_with_quasi_static_at_low_frequency():
+    # default substep, centred backlash (the compliant pinion rattles in the gap first)
+    qs = simulate(0.05, 1e-3, tau=0.05, f=100.0, mesh_model=1)
+    co = simulate(0.05, 1e-3, tau=0.05, f=100.0, mesh_model=2)
+    # they differ by design only in the gear loss: the quasi-static one acts on the screw torque, the
+    # compliant one on the tooth force, which also accelerates the gear (0.3 % of the acceleration here)
+    late = qs["time"] >= 0.01
+    assert np.max(np.abs(co["w"][late] - qs["w"][late])) <= 3e-3 * np.max(np.abs(qs["w"]))
+    assert np.max(np.abs(co["x"] - qs["x"])) <= 3e-3 * np.max(np.abs(qs["x"])) + 5e-7
+
+
+# ---- physics ---------------------------------------------------------------------------------------
+
+
+def test_calculated_parameters_match_design_numbers():
+    res = simulate(1e-3, 1e-3, output=("reflected_inertia", "mesh_frequency", "c_mesh", "J_eq", "m_eq"))
+    m_eq = 1.0 / (R_B1**2 / J_MOTOR + (RATIO * R_B1) ** 2 / J_GT)
+    assert res["J_eq"][-1] == pytest.approx(J_EQ, rel=1e-12)
+    assert res["reflected_inertia"][-1] == pytest.approx(J_EQ * (RATIO / L) ** 2, rel=1e-12)
+    assert res["reflected_inertia"][-1] == pytest.approx(1200.0, rel=0.02)  # DESIGN.md: about 1200 kg
+    assert res["m_eq"][-1] == pytest.approx(m_eq, rel=1e-12)
+    assert res["c_mesh"][-1] == pytest.approx(2 * ZETA * math.sqrt(K_MESH * m_eq), rel=1e-12)
+    assert res["mesh_frequency"][-1] == pytest.approx(19e3, rel=0.05)  # DESIGN.md: near 19 kHz
+
+
+def _free_run_constants(b_motor, model):
+    """Forward motion with f = 0 and saturated friction signs: J dw/dt = tau - tau_c - b_eff w.
+    The quasi-static gear loss acts on the screw torque (J = J_eq); the compliant one on the tooth
+    force, which also accelerates the gear: in the rigid limit J = J_motor + J_gear_total/(ratio^2 eta_gear)."""
+    tau_c = F_C * L / (RATIO * ETA_S * ETA_G)                      # carriage Coulomb through screw + gear
+    b_eff = b_motor + C_C * (L / RATIO) ** 2 / (ETA_S * ETA_G)     # rotor + carriage viscous
+    inertia = J_EQ if model == "quasi-static" else J_MOTOR + J_GT / (RATIO**2 * ETA_G)
+    return tau_c, b_eff, inertia
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_constant_torque_accelerates_with_the_analytic_time_constant(model):
+    # defaults: time constant J_eq/b_eff ~ 4.7 s, so 50 ms is the accelerating branch of the exponential
+    tau = 0.05
+    tau_c, b_eff, inertia = _free_run_constants(B_MOTOR, model)
+    res = simulate(0.05, 1e-3, tau=tau, mesh_model=MODELS[model])
+    t = res["time"]
+    w = (tau - tau_c) / b_eff * (1.0 - np.exp(-t * b_eff / inertia))
+    late = t >= 0.01
+    tol = 1e-6 if model == "quasi-static" else 1e-3  # compliant: mesh vibration rides on w
+    assert max_relative_error(res["w"][late], w[late]) <= tol
+    assert max_relative_error(res["v"][late], L * w[late] / RATIO) <= 5 * tol
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_constant_torque_reaches_the_terminal_speed(model):
+    # a large rotor viscous term shortens the time constant to ~12 ms: w -> (tau - tau_c)/b_eff
+    tau, b_motor = 0.01, 1e-4
+    tau_c, b_eff, inertia = _free_run_constants(b_motor, model)
+    time_constant = inertia / b_eff
+    res = simulate(0.2, 1e-3, tau=tau, mesh_model=MODELS[model], b_motor=b_motor)
+    w_end = (tau - tau_c) / b_eff  # reached to exp(-16) after 16 time constants
+    assert res["w"][-1] == pytest.approx(w_end, rel=1e-5 if model == "quasi-static" else 1e-3)
+    k = int(round(time_constant / 1e-3))  # w(T) = (1 - 1/e) w_end at t = T (grid point nearest T)
+    expected = w_end * (1.0 - math.exp(-res["time"][k] / time_constant))
+    assert res["w"][k] == pytest.approx(expected, rel=1e-3 if model == "quasi-static" else 1e-2)
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_self_locking_screw_holds_a_large_force(model):
+    # tau = 0, f = 500 N pushing the blade back: the regularised friction lets it creep at
+    # v = -v_reg atanh(eta/(1 - eta)) (~3 um/s), the rotor only marginally back-driven
+    v_reg = 5e-6
+    res = simulate(0.5, 1e-3, f=500.0, mesh_model=MODELS[model], x_start=0.005)
+    creep = -v_reg * math.atanh(ETA_S / (1.0 - ETA_S))
+    assert res["v"][-1] == pytest.approx(creep, rel=0.05)
+    assert abs(res["x"][-1] - 0.005) < 3e-6  # [m] creep plus mesh deflection under 500 N
+    # and a screw that is not self-locking (eta > 0.5) is back-driven by the same force
+    free = simulate(0.05, 1e-3, f=500.0, mesh_model=MODELS[model], x_start=0.005, eta_screw=0.6)
+    assert free["x"][-1] < 0.005 - 1e-4
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_end_stop_holds_the_blade_near_the_travel_end(model):
+    # from rest at the travel end, a torque above the stall torque (drive force ~1400 N): the penalty
+    # stop (1e7 N/m) holds the blade within 0.3 mm, the self-locking screw keeps the peak force, and
+    # the reversed torque backs the blade out again
+    s = Slave(gear(), mesh_model=MODELS[model], x_start=X_MAX)
+    H, xs = 1e-3, []
+    try:
+        s.set(tau=0.13)
+        for k in range(300):
+            s.s.doStep(k * H, H)
+            xs.append(s.get("x")[0])
+        x_held, v_held, stop_force = s.get("x", "v", "stop_force")
+        s.set(tau=-0.13)
+        for k in range(300, 500):
+            s.s.doStep(k * H, H)
+        x_back = s.get("x")[0]
+    finally:
+        s.close()
+    assert max(xs) < X_MAX + 3e-4
+    assert x_held > X_MAX and abs(v_held) < 1e-4
+    assert 1300.0 < stop_force < 3000.0  # at least the drive force, at most twice (dynamic overshoot)
+    assert x_back < X_MAX - 1e-3
+
+
+def test_servo_motor_at_12_V_gives_design_speed_and_stall_force():
+    """DESIGN.md sanity numbers with the ServoMotor at 12 V: no-load blade speed 16.3 mm/s, stall
+    force ~1390 N. The self-locking screw holds whatever force it reached, and the regularised friction
+    lets the force creep on above the stall value once v ~ v_reg; so the stall force is read when the
+    blade, slowed by a wall, has come (almost) to rest: v < 50 um/s = 10 v_reg."""
+    motor = Slave(fmu("ServoMotor"))
+    drive = Slave(gear())
+    wall, k_wall = 1e-3, 1e6  # a wall at 1 mm, soft enough for an overdamped (quasi-static) approach
+    H, speed, stall_force = 1e-4, None, None
+    try:
+        for k in range(10000):
+            t = k * H
+            w, x, v = drive.get("w", "x", "v")
+            (tau,) = motor.get("tau")
+            f = max(0.0, k_wall * (x - wall))
+            if f > 0 and v < 5e-5:
+                stall_force = f
+                break
+            motor.set(u=12.0, w=w)
+            drive.set(tau=tau, f=f)
+            motor.s.doStep(t, H)
+            drive.s.doStep(t, H)
+            if abs(t + H - 0.05) < H / 2:
+                speed = drive.get("v")[0]
+    finally:
+        motor.close()
+        drive.close()
+    assert speed == pytest.approx(16.3e-3, rel=0.01)
+    assert speed < L * 12.0 / K_T / RATIO  # below the no-friction no-load speed
+    assert stall_force is not None
+    stall = K_T * 12.0 / R_MOTOR * RATIO * ETA_G * ETA_S / L
+    assert stall_force == pytest.approx(stall, rel=0.01)
+    assert stall_force == pytest.approx(1390.0, rel=0.02)
+
+
+@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("H", [1e-4, 1e-3, 1e-2])
+def test_stable_for_macro_steps(model, H):
+    """Default substep, inputs changed every macro step: a reversing torque and a cable-like spring."""
+    s = Slave(gear(), mesh_model=MODELS[model], x_start=0.002)
+    xs, ws = [], []
+    try:
+        for k in range(int(round(0.4 / H))):
+            t = k * H
+            x, w = s.get("x", "w")
+            s.set(tau=0.1 * math.sin(2 * math.pi * 5 * t), f=max(0.0, 5e4 * (x - 0.004)))
+            s.s.doStep(t, H)
+            xs.append(x)
+            ws.append(w)
+        x_end, v_end = s.get("x", "v")
+    finally:
+        s.close()
+    xs, ws = np.array(xs), np.array(ws)
+    assert np.all(np.isfinite(xs)) and np.all(np.isfinite(ws))
+    assert -1e-3 < xs.min() and xs.max() < X_MAX + 1e-3
+    assert np.max(np.abs(ws)) < 1e4
+    assert math.isfinite(x_end) and math.isfinite(v_end)
+
+
+@pytest.mark.parametrize("name, value", [("eta_gear", 1.2), ("eta_gear", 0.0), ("eta_screw", 0.0),
+                                         ("eta_screw", 1.5), ("k_variation", 1.0), ("k_mesh", -1e8),
+                                         ("J_gear", 0.0), ("x_start", 0.02), ("x_max", -1.0)])
+def test_invalid_parameters_are_rejected(name, value):
+    messages = []
+
+    def logger(component, instance, status, category, message):
+        messages.append(message.decode() if isinstance(message, bytes) else str(message))
+
+    with pytest.raises(Exception):
+        simulate_fmu(gear(), stop_time=1e-3, step_size=1e-3, start_values={name: value}, logger=logger)
+    assert any(name in m for m in messages), messages
+
+
+def test_fmu_validates_without_feedthrough():
+    assert validate_fmu(gear()) == []
+    md = read_model_description(gear())
+    for unknown in md.outputs:
+        assert not unknown.dependencies, unknown.variable.name  # outputs depend on the states only

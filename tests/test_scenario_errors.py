@@ -1,0 +1,143 @@
+"""Bad scenarios get clear errors: file, key path, line and what was expected; exit code 2 and no
+traceback from the command line; an unconnected input is a warning."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import cosim
+from cosim.blocks import PythonBlock, input_, output, register_block
+from cosim.scenario import ScenarioError, ScenarioWarning
+
+ROOT = Path(__file__).resolve().parent.parent
+DEFAULT = (ROOT / "scenarios" / "default.toml").read_text()
+
+
+@register_block("test_force_to_position")
+class ForceToPosition(PythonBlock):
+    """A block with direct feed-through from a force to a position, to close an algebraic loop."""
+
+    VARIABLES = [input_("f", "N"), output("x", "m")]
+    FEEDTHROUGH = {"x": ("f",)}
+
+    def compute(self, time):
+        self.values[self.i_x] = 1e-6 * self.values[self.i_f]
+
+
+def write(tmp_path: Path, text: str, name: str = "bad.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def error_of(path: Path) -> ScenarioError:
+    with pytest.raises(ScenarioError) as info:
+        cosim.run(path, write_files=False)
+    return info.value
+
+
+def test_unknown_top_level_key_suggests_nearest(tmp_path):
+    err = error_of(write(tmp_path, DEFAULT.replace("[simulation]", "[simulaton]")))
+    assert err.key == "simulaton" and "did you mean 'simulation'" in str(err)
+    assert err.line == DEFAULT.replace("[simulation]", "[simulaton]").splitlines().index("[simulaton]") + 1
+    assert str(err).startswith(f"{tmp_path / 'bad.toml'}:{err.line}: ")
+
+
+def test_misspelled_parameter_names_component_and_line(tmp_path):
+    text = DEFAULT.replace("insulation_thickness = 3.3e-3", "insulation_thicknes = 3.3e-3")
+    err = error_of(write(tmp_path, text))
+    assert err.key == "components.cable.parameters.insulation_thicknes"
+    assert "did you mean 'insulation_thickness'" in str(err)
+    assert err.line == next(k + 1 for k, line in enumerate(text.splitlines()) if "insulation_thicknes " in line)
+
+
+def test_misspelled_component_key(tmp_path):
+    err = error_of(write(tmp_path, DEFAULT.replace('parameters = { feed_speed', 'paramters = { feed_speed')))
+    assert err.key == "components.controller.paramters" and "did you mean 'parameters'" in str(err)
+
+
+def test_unknown_component_and_variable_in_connection(tmp_path):
+    err = error_of(write(tmp_path, DEFAULT.replace('"gear.x -> cable.x"', '"gaer.x -> cable.x"')))
+    assert err.key.startswith("connections[") and "unknown component 'gaer'" in str(err)
+    assert "did you mean 'gear'" in str(err)
+    text = DEFAULT.replace('"gear.v -> cable.v"', '"gear.speed -> cable.v"')
+    err = error_of(write(tmp_path, text))
+    assert "GearTrain" not in str(err) and "gear has no variable 'speed'" in str(err)
+    assert err.line == next(k + 1 for k, line in enumerate(text.splitlines()) if "gear.speed" in line)
+
+
+def test_unit_and_type_mismatch(tmp_path):
+    err = error_of(write(tmp_path, DEFAULT.replace('"gear.x -> cable.x"', '"gear.w -> cable.x"')))
+    assert "unit mismatch" in str(err) and "[rad/s]" in str(err) and "[m]" in str(err)
+    err = error_of(write(tmp_path, DEFAULT.replace('"gear.x -> controller.x"', '"cable.layer -> controller.x"')))
+    assert "type mismatch" in str(err) and "Integer" in str(err)
+
+
+def test_input_driven_twice(tmp_path):
+    text = DEFAULT.replace('"gear.x -> cable.x",', '"gear.x -> cable.x",\n    "cable.cut_depth -> controller.x",')
+    err = error_of(write(tmp_path, text))
+    assert "input controller.x is driven twice: by cable.cut_depth and by gear.x" in str(err)
+    assert err.line == next(k + 1 for k, line in enumerate(text.splitlines()) if '"gear.x -> controller.x"' in line)
+
+
+def test_unconnected_input_is_a_warning(tmp_path):
+    text = DEFAULT.replace('    "cable.f -> controller.f",\n', "").replace("stop = 2.0", "stop = 0.01")
+    result = cosim.run(write(tmp_path, text), write_files=False)
+    assert any("controller.f is not connected" in w for w in result.warnings)
+
+
+def test_algebraic_loop_is_reported_with_its_cycle(tmp_path):
+    text = DEFAULT.replace('"gear.x -> cable.x",', '"loop.x -> cable.x",\n    "cable.f -> loop.f",')
+    text += '\n[components.loop]\nblock = "test_force_to_position"\n'
+    err = error_of(write(tmp_path, text))
+    assert "algebraic loop" in str(err)
+    cycle = str(err).split("feed-through: ")[1].split(" -> ")
+    assert cycle[0] == cycle[-1] and sorted(cycle[:-1]) == ["cable.f", "cable.x", "loop.f", "loop.x"]
+    start = cycle.index("cable.x")  # the order along the loop, whatever node it starts from
+    assert (cycle[:-1] * 2)[start:start + 4] == ["cable.x", "cable.f", "loop.f", "loop.x"]
+
+
+def test_value_out_of_declared_range(tmp_path):
+    err = error_of(write(tmp_path, DEFAULT.replace("cutting = true", "cutting = true, stiffness_scale = -2.0")))
+    assert err.key == "components.cable.parameters.stiffness_scale" and "outside the declared range" in str(err)
+    err = error_of(write(tmp_path, DEFAULT.replace("cutting = true", "cutting = 1")))
+    assert "Boolean" in str(err)
+
+
+def test_missing_and_broken_fmu(tmp_path):
+    err = error_of(write(tmp_path, DEFAULT.replace('fmu = "CablePlant"', 'fmu = "models/Cable.fmu"')))
+    assert err.key == "components.cable.fmu" and str(tmp_path / "models" / "Cable.fmu") in str(err)
+    (tmp_path / "Broken.fmu").write_bytes(b"this is not a zip file")
+    err = error_of(write(tmp_path, DEFAULT.replace('fmu = "CablePlant"', 'fmu = "Broken.fmu"')))
+    assert "cannot load FMU" in str(err) and "Broken.fmu" in str(err)
+    err = error_of(write(tmp_path, DEFAULT.replace('fmu = "CablePlant"', 'fmu = "CabelPlant"')))
+    assert "did you mean 'CablePlant'" in str(err)
+
+
+def test_event_checks(tmp_path):
+    base = DEFAULT.replace("stop = 2.0", "stop = 0.1")
+    err = error_of(write(tmp_path, base + '\n[[events]]\ntime = 0.0505\nset = "cable.stiffness_scale"\nvalue = 2.0\n'))
+    assert "not on a macro-step boundary" in str(err)
+    err = error_of(write(tmp_path, base + '\n[[events]]\ntime = 0.05\nset = "cable.insulation_thickness"\nvalue = 2e-3\n'))
+    assert "not a tunable parameter" in str(err)
+    err = error_of(write(tmp_path, base + '\n[[events]]\ntime = 0.05\nset = "cable.x"\nvalue = 2e-3\n'))
+    assert "connected from gear.x" in str(err)
+
+
+def test_cli_exit_code_2_and_no_traceback(tmp_path):
+    path = write(tmp_path, DEFAULT.replace("algorithm = \"gauss-seidel\"", "algorithm = \"gauss-siedel\""))
+    proc = subprocess.run([sys.executable, "-m", "cosim.cli", "run", str(path)], capture_output=True, text=True,
+                          cwd=tmp_path, timeout=120)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert "simulation.algorithm" in proc.stderr and "did you mean 'gauss-seidel'" in proc.stderr
+    assert not (tmp_path / "results").exists()  # nothing written for a scenario that never ran
+
+
+def test_invalid_toml_names_the_line(tmp_path):
+    err = error_of(write(tmp_path, DEFAULT.replace("stop = 2.0", "stop = = 2.0")))
+    assert "not valid TOML" in str(err) and err.line is not None

@@ -350,9 +350,10 @@ class Execution:
         # 5. direct feed-through at t_k+1, then the finiteness check
         self._evaluate_feedthrough(t_next)
         if not math.isfinite(np.dot(outputs, self._zero_probe)):
-            self._raise_non_finite(t_next)
+            self._raise_non_finite(k + 1, t_next)
 
-    def _raise_non_finite(self, time: float) -> None:
+    def _raise_non_finite(self, k: int, time: float) -> None:
+        self._record_row(k)  # keep the row that shows the bad value
         bad = [f"{name}.{var}" for (name, var), k in self.signal_index.items() if not math.isfinite(self.outputs[k])]
         comp = bad[0].split(".")[0]
         raise ComponentError(comp, time, "a non-finite output", "non-finite values in " + ", ".join(bad),

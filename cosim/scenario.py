@@ -169,6 +169,23 @@ def _resolve_fmu(scenario: Scenario, name: str, spec) -> Path:
     return path
 
 
+def _import_block(scenario: Scenario, name: str, ref: str):
+    import importlib
+
+    from .blocks import PythonBlock
+
+    module_name, _, class_name = ref.partition(":")
+    key, path = f"components.{name}.block", ["components", name, "block"]
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise _err(scenario, key, path, f"cannot import module '{module_name}': {exc}") from exc
+    cls = getattr(module, class_name, None)
+    if not (isinstance(cls, type) and issubclass(cls, PythonBlock)):
+        raise _err(scenario, key, path, f"'{class_name}' in {module_name} is not a cosim.blocks.PythonBlock subclass")
+    return cls(name)
+
+
 def _err(scenario: Scenario, key: str, path: list[str], message: str, needle: str | None = None) -> ScenarioError:
     return ScenarioError(scenario.path, key, message, line_of(scenario.text, path, needle) if scenario.path else None)
 
@@ -281,10 +298,13 @@ def build(scenario: Scenario) -> tuple[Execution, list[str]]:
                                f"cannot load FMU {fmu_file}: {exc}") from exc
             else:
                 block = spec["block"]
-                if block not in BLOCKS:
+                if isinstance(block, str) and ":" in block:  # a user's block: "package.module:ClassName"
+                    components[name] = _import_block(scenario, name, block)
+                elif block not in BLOCKS:
                     raise _err(scenario, f"components.{name}.block", path + ["block"],
                                f"unknown block {block!r}{nearest(str(block), BLOCKS)}; the blocks are {sorted(BLOCKS)}")
-                components[name] = BLOCKS[block](name)
+                else:
+                    components[name] = BLOCKS[block](name)
             multiple = spec.get("step_multiple", 1)
             _number(scenario, multiple, f"components.{name}.step_multiple", path + ["step_multiple"],
                     positive=True, integer=True)

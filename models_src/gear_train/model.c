@@ -6,8 +6,9 @@
  * mesh_model 2 (compliant): rotor and gear coupled by the mesh spring-damper with backlash.
  *   The gear angle is not a state: theta_gear = phi/ratio - mesh_deflection/r_base_gear. With the
  *   small relative displacement as the state, the framework's finite-difference Jacobian (perturbation
- *   1e-7 |state|) never straddles the backlash edge; perturbing a gear angle of ~100 rad would move the
- *   contact by ~0.1 um, more than the deflection under light load, and Newton would fail there.
+ *   1e-7 |state|) never straddles the backlash edge. With phi and theta_gear as states, perturbing
+ *   phi (~300 rad over the travel) moved the contact by up to 0.15 um, more than the mesh deflection
+ *   under light load: the Jacobian mixed contact and gap, Newton failed and the substep was halved.
  * Nothing feeds through: the outputs are computed from the states and the inputs held over the step. */
 #include <math.h>
 #include "fmu_framework.h"

@@ -1,0 +1,170 @@
+"""The master: time stamps from integers, events at exact boundaries, determinism, failures that
+keep what was computed, clean-up, and the algorithm options."""
+
+from __future__ import annotations
+
+import glob
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import cosim
+from cosim.blocks import PythonBlock, output, parameter, register_block
+from cosim.runner import RunFailed
+
+ROOT = Path(__file__).resolve().parent.parent
+DEFAULT = ROOT / "scenarios" / "default.toml"
+
+
+@register_block("test_bad_torque")
+class BadTorque(PythonBlock):
+    """Emits `value` from `after` on: a torque of 1e308 N.m makes the GearTrain fail inside its
+    step; NaN is caught by the master's finiteness check."""
+
+    VARIABLES = [parameter("after", 0.5, "s"), parameter("value", 1e308, "N.m"), output("tau", "N.m")]
+
+    def compute(self, time):
+        self.values[self.i_tau] = self.values[self.i_value] if time >= self.values[self.i_after] - 1e-12 else 0.0
+
+
+def bad_torque_scenario(tmp_path: Path, value: str, block: str = "test_bad_torque") -> Path:
+    text = DEFAULT.read_text().replace('"motor.tau -> gear.tau",', '"bad.tau -> gear.tau",')
+    text = text.replace("stop = 2.0", "stop = 1.0")
+    text += f'\n[components.bad]\nblock = "{block}"\nparameters = {{ after = 0.5, value = {value} }}\n'
+    path = tmp_path / "failing.toml"
+    path.write_text(text)
+    return path
+
+
+def leftover_extract_dirs():
+    return set(glob.glob(os.path.join(tempfile.gettempdir(), "cosim-*")))
+
+
+def test_time_is_step_count_times_h(tmp_path):
+    result = cosim.run(DEFAULT, {"simulation.stop": 13.0, "record.variables": ["gear.x"]}, write_files=False)
+    times = result.frame.index.to_numpy()
+    assert len(times) == 13001
+    assert times[-1] == 13.0 and np.array_equal(times, np.arange(13001) * 1e-3)
+
+
+def test_event_applies_at_its_boundary_and_rows_are_stamped_with_their_time(tmp_path):
+    text = DEFAULT.read_text().replace("cutting = true", "cutting = false")
+    text += '\n[[events]]\ntime = 1.5\nset = "cable.stiffness_scale"\nvalue = 3.0\n'
+    path = tmp_path / "event.toml"
+    path.write_text(text)
+    frame = cosim.run(path, write_files=False).frame
+    force = frame["cable.f"]
+    before, at = force.loc[1.499], force.loc[1.5]
+    # the position barely moves in one step: the force triples exactly at t = 1.5 s
+    assert at / before == pytest.approx(3.0, rel=2e-3)
+    assert force.loc[1.498] == pytest.approx(before, rel=1e-3)
+
+
+def test_two_runs_are_identical_and_independent_of_hash_seed(tmp_path):
+    a = cosim.run(DEFAULT, write_files=False).frame
+    b = cosim.run(DEFAULT, write_files=False).frame
+    pd.testing.assert_frame_equal(a, b, check_exact=True)
+    code = ("import cosim, hashlib; f = cosim.run('scenarios/default.toml', write_files=False).frame; "
+            "print(hashlib.sha256(f.to_numpy().tobytes()).hexdigest(), ','.join(f.columns))")
+    digests = set()
+    for seed in ("0", "1", "12345"):
+        env = dict(os.environ, PYTHONHASHSEED=seed)
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, env=env,
+                              timeout=300, check=True)
+        digests.add(proc.stdout.strip())
+    assert len(digests) == 1
+    assert digests.pop().split()[0] == hashlib.sha256(a.to_numpy().tobytes()).hexdigest()
+
+
+def test_fmu_step_failure_keeps_results_and_names_component(tmp_path):
+    before = leftover_extract_dirs()
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")  # a file the run did not write: must survive
+    with pytest.raises(RunFailed) as info:
+        cosim.run(bad_torque_scenario(tmp_path, "1e308"), output=out)
+    message = str(info.value)
+    assert "component 'gear'" in message and "t = 0.5" in message and "fmi2Error" in message
+    assert "integration failed" in message  # the FMU's own log line
+    frame = pd.read_parquet(out / "result.parquet")
+    assert frame.index[-1] == pytest.approx(0.5) and len(frame) == 501
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["status"] == "failed" and "gear" in meta["error"]
+    assert (out / "notes.txt").read_text() == "mine"
+    assert leftover_extract_dirs() <= before  # FMUs freed and their folders removed
+
+
+def test_nan_output_is_caught(tmp_path):
+    with pytest.raises(RunFailed) as info:
+        cosim.run(bad_torque_scenario(tmp_path, "nan"), write_files=False)
+    assert "component 'bad'" in str(info.value) and "non-finite" in str(info.value)
+    assert info.value.result.frame.index[-1] == pytest.approx(0.5)
+
+
+def test_cli_failure_exit_code_1(tmp_path):
+    scenario = bad_torque_scenario(tmp_path, "1e308", block="test_master:BadTorque")  # a user's own block
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).parent))
+    proc = subprocess.run([sys.executable, "-m", "cosim.cli", "run", str(scenario), "-o", str(tmp_path / "cli")],
+                          capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    assert "simulation failed" in proc.stderr and (tmp_path / "cli" / "result.parquet").is_file()
+
+
+def test_cli_run_writes_results_and_figures(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "cosim.cli", "run", str(DEFAULT), "-o", str(tmp_path / "r"),
+                           "--plot", "--set", "simulation.stop=0.5", "--set", "cable.cutting=false"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "real-time factor" in proc.stdout
+    for name in ("result.parquet", "metadata.json", "force.png", "position.png", "voltage.png", "current.png"):
+        assert (tmp_path / "r" / name).is_file(), name
+    frame = cosim.results.read(tmp_path / "r")
+    assert frame.index[-1] == pytest.approx(0.5) and frame.attrs["units"]["cable.f"] == "N"
+    meta = json.loads((tmp_path / "r" / "metadata.json").read_text())
+    assert meta["overrides"] == {"simulation.stop": 0.5, "cable.cutting": False}
+    assert set(meta["fmus"]) == {"motor", "gear", "cable"} and all(len(v["sha256"]) == 64 for v in meta["fmus"].values())
+
+
+def test_csv_output(tmp_path):
+    result = cosim.run(DEFAULT, {"simulation.stop": 0.1}, output=tmp_path, fmt="csv")
+    frame = pd.read_csv(tmp_path / "result.csv", index_col="time")
+    assert np.allclose(frame.to_numpy(), result.frame.to_numpy(), rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
+@pytest.mark.parametrize("extrapolation", [0, 1, 2])
+def test_algorithms_agree_with_each_other(algorithm, extrapolation):
+    base = cosim.run(DEFAULT, {"simulation.stop": 1.5, "simulation.step": 1e-4, "cable.cutting": False},
+                     write_files=False).frame["cable.f"]
+    frame = cosim.run(DEFAULT, {"simulation.stop": 1.5, "simulation.algorithm": algorithm,
+                                "simulation.extrapolation": extrapolation, "cable.cutting": False},
+                      write_files=False).frame
+    reference = base.to_numpy()[::10]  # the 0.1 ms run at the 1 ms communication points
+    assert len(reference) == len(frame)
+    assert np.max(np.abs(frame["cable.f"].to_numpy() - reference)) < 0.02 * base.max()
+
+
+def test_multirate_cable_every_second_step():
+    base = cosim.run(DEFAULT, {"simulation.stop": 1.5}, write_files=False).frame["cable.f"]
+    text = DEFAULT.read_text().replace('fmu = "CablePlant"', 'fmu = "CablePlant"\nstep_multiple = 2')
+    frame = cosim.run(text, {"simulation.stop": 1.5}, write_files=False).frame
+    assert np.max(np.abs(frame["cable.f"] - base)) < 0.05 * base.max()
+
+
+def test_gauss_seidel_order_is_derived_from_the_graph():
+    from cosim import scenario as sc
+
+    execution, _ = sc.build(sc.load(DEFAULT))
+    try:
+        assert execution.order == ["motor", "gear", "cable", "controller"]
+        assert execution.ft_order == ["cable", "controller"]
+    finally:
+        execution.close()

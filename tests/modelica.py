@@ -17,7 +17,7 @@ def simulate_modelica(harness: str, model: str, stop_time: float, dt: float,
     """Simulate a small harness model (Modelica source text) that instantiates the models of
     models_src/ with constant inputs (rumoca takes inputs only as bindings). Returns the time grid
     as 'time' and every variable by its dotted name."""
-    roots = [str(MODELS_SRC / folder) for folder in MODEL_FOLDERS if (MODELS_SRC / folder).is_dir()]
+    roots = [str(MODELS_SRC)] + [str(MODELS_SRC / folder) for folder in MODEL_FOLDERS]
     session = rumoca.Session(roots=roots)
     compiled = session.loads(harness, model=model)
     result = compiled.simulate((0.0, stop_time), dt=dt, config=rumoca.SimConfig(rtol=rtol, atol=atol))

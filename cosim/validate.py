@@ -14,7 +14,10 @@ def validate(path: str | Path, stop_time: float = 0.1, step_size: float = 1e-3) 
     path = str(path)
     if not Path(path).is_file():
         return [f"{path}: no such file"]
-    problems = list(validate_fmu(path))
+    try:
+        problems = list(validate_fmu(path))
+    except Exception as exc:  # not a zip, no modelDescription.xml, ...
+        return [f"not a readable FMU: {exc}"]
     if problems:
         return problems
     try:

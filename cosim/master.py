@@ -256,9 +256,11 @@ class Execution:
         self.rows_written = 0
 
     def default_recorded(self) -> list[str]:
-        """Every input and output of every component."""
+        """Every input and output of every component, and the internal signals of Python blocks
+        (k̂_env, x_r, ...: cheap to read, and what one wants to see of a controller)."""
+        kinds = {True: ("input", "output", "local"), False: ("input", "output")}
         return [f"{comp.name}.{name}" for comp in self.components
-                for name, spec in comp.variables.items() if spec.causality in ("input", "output")]
+                for name, spec in comp.variables.items() if spec.causality in kinds[not hasattr(comp, "description")]]
 
     # -- running --
 
@@ -378,9 +380,10 @@ class Execution:
         self.rows_written = k // self.settings.decimation + 1
 
     def times(self) -> np.ndarray:
-        """Time stamps of the recorded rows: t0 + row * decimation * H (from integers)."""
+        """Time stamps of the recorded rows: t0 + row * decimation * H (from integers), rounded to
+        1e-12 s so that row 1900 at H = 1 ms is the double 1.9 (frame.loc[1.9] works)."""
         s = self.settings
-        return s.start + np.arange(self.n_rows) * (s.decimation * s.step)
+        return np.round(s.start + np.arange(self.n_rows) * (s.decimation * s.step), 12)
 
     def close(self) -> None:
         """Terminate and free every component (extracted FMU folders are removed)."""

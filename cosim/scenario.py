@@ -243,6 +243,7 @@ def _variable(scenario, components, ref: str, key: str, path, needle=None):
 def build(scenario: Scenario) -> tuple[Execution, list[str]]:
     """Check the scenario against its components and build the execution; returns it and the
     warnings (unconnected inputs). Components are closed again when a check fails."""
+    from . import controllers  # noqa: F401  (registers the controller blocks)
     from .blocks import BLOCKS, ReferenceSource
     from .profiles import ProfileError, make_profile
     from .slaves import FMUSlave

@@ -52,7 +52,7 @@ def test_time_is_step_count_times_h(tmp_path):
     result = cosim.run(DEFAULT, {"simulation.stop": 13.0, "record.variables": ["gear.x"]}, write_files=False)
     times = result.frame.index.to_numpy()
     assert len(times) == 13001
-    assert times[-1] == 13.0 and np.array_equal(times, np.arange(13001) * 1e-3)
+    assert times[-1] == 13.0 and np.array_equal(times, np.round(np.arange(13001) * 1e-3, 12)) and times[1900] == 1.9
 
 
 def test_event_applies_at_its_boundary_and_rows_are_stamped_with_their_time(tmp_path):

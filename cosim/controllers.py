@@ -77,6 +77,11 @@ class ForceController(PythonBlock):
                   variability="tunable"),
         parameter("retract_position", 0.0, "m", "where the blade returns to"),
         parameter("detect_conductor", 0.0, "1", "1: hold the radial feed when the conductor is detected"),
+        parameter("k_env_initial", 5e4, "N/m", "initial (general impedance: fixed) environment stiffness k̂_env; "
+                  "also locates the surface at first contact", min=0.0),
+        parameter("insulation_thickness_measured", 0.0, "m", "insulation thickness from the stripper's diameter "
+                  "measurement ((outer − conductor diameter)/2); 0 = unknown, no depth stop", min=0.0),
+        parameter("stop_margin", 20e-6, "m", "the feed holds this far short of the measured thickness", min=0.0),
         input_("f", "N", "measured contact force"),
         input_("x", "m", "measured blade position"),
         input_("f_ref", "N", "reference force f_r"),
@@ -84,6 +89,7 @@ class ForceController(PythonBlock):
         local("f_measured", "N", "force after the sensor model (noise, quantization, filter)"),
         local("x_d", "m", "position command of the inner loop (where used)"),
         local("phase", "1", "0 approach, 1 force control, 2 hold (conductor detected), 3 retract"),
+        local("surface_at_contact", "m", "insulation surface located at first contact"),
     ]
     FEEDTHROUGH = {"u": ("f", "x", "f_ref")}
 
@@ -94,6 +100,7 @@ class ForceController(PythonBlock):
         self.loop = PositionLoop()
         self.values[self.i_phase] = APPROACH
         self.values[self.i_x_d] = self.values[self.i_x]
+        self.values[self.i_surface_at_contact] = math.nan
         self.contact_time = math.nan
 
     # -- shared pieces --
@@ -136,7 +143,14 @@ class ForceController(PythonBlock):
         if phase == APPROACH and f > v[self.i_contact_force]:
             phase = FORCE_CONTROL
             self.contact_time = time
+            v[self.i_surface_at_contact] = v[self.i_x] - f / v[self.i_k_env_initial]
             self.on_contact(time, f)
+        thickness = v[self.i_insulation_thickness_measured]
+        if phase == FORCE_CONTROL and thickness > 0 and (
+                v[self.i_x] - v[self.i_surface_at_contact] >= thickness - v[self.i_stop_margin]):
+            # depth stop: the cut is (nearly) through the measured insulation; the blade holds here
+            phase = HOLD
+            self.hold_position = v[self.i_x]
         v[self.i_phase] = phase
         if phase == APPROACH:
             u = self.track_position(math.inf, dt, v[self.i_approach_speed])  # feed until contact
@@ -185,7 +199,6 @@ class ImpedanceController(ForceController):
         parameter("m_impedance", 20.0, "kg", "impedance mass m (DESIGN.md prototype)", min=0.0),
         parameter("b_impedance", 1.25e4, "N.s/m", "impedance damping b (DESIGN.md prototype)", min=0.0),
         parameter("k_impedance", 1e4, "N/m", "impedance stiffness k (DESIGN.md prototype)", min=0.0),
-        parameter("k_env_initial", 5e4, "N/m", "initial (general: fixed) environment stiffness k̂_env", min=0.0),
         parameter("surface_position", 1e-3, "m", "environment rest position x_e (insulation surface)"),
         parameter("identify", 1.0, "1", "1: identify k_env online by RLS; 0: general impedance (fixed)"),
         parameter("estimate_surface", 0.0, "1", "1: identify x_e with k_env (regressor [x, 1])"),
@@ -204,8 +217,15 @@ class ImpedanceController(ForceController):
         parameter("stop_tolerance", 1e-3, "N", "identification stops when the sample mean force is this close "
                   "to f_r (paper §3.3)", min=0.0),
         parameter("restart_tolerance", 0.5, "N", "identification resumes when |f − f_r| exceeds this", min=0.0),
+        parameter("rls_min_step", 2e-6, "m", "with estimate_surface: update only after the blade moved this far "
+                  "since the last update (excitation; a cut advancing at constant force carries none)", min=0.0),
+        parameter("k_env_min", 1e4, "N/m", "lower bound of the k̂_env the impedance uses (DESIGN.md insulation range)",
+                  min=0.0),
+        parameter("k_env_max", 2e7, "N/m", "upper bound of the k̂_env the impedance uses (above the conductor range)",
+                  min=0.0),
         parameter("conductor_stiffness", 1e6, "N/m", "k̂_env above this means the blade is on the conductor",
                   min=0.0),
+        parameter("detect_updates", 2.0, "1", "... on this many consecutive RLS updates", min=1.0),
         parameter("hold_backoff", 10e-6, "m", "on conductor detection the feed holds this far behind x", min=0.0),
         local("k_env_estimate", "N/m", "identified environment stiffness k̂_env"),
         local("surface_estimate", "m", "identified environment rest position x̂_e"),
@@ -226,6 +246,9 @@ class ImpedanceController(ForceController):
         self.error_mean = None
         self.identifying = v[self.i_identify] >= 0.5
         self.force_sum, self.force_count = 0.0, 0
+        self.k_raw = self.k_hat
+        self.x_last_update = -math.inf
+        self.above_conductor = 0  # consecutive RLS updates above conductor_stiffness
         # RLS state: scalar (k) or two parameters (k, c) with f = k x + c, x in mm for conditioning
         self.theta = np.array([self.k_hat * 1e-3, -self.k_hat * self.x_e])  # [N/mm, N]
         self._reset_covariance()  # P0, scaled to the mm regressor for the two-parameter model
@@ -261,6 +284,7 @@ class ImpedanceController(ForceController):
             self.theta += gain * error
             self.P = (P - np.outer(gain, Pphi)) / lam
             k_new = self.theta[0] * 1e3
+            self.k_raw = k_new
             if k_new > 0:
                 self.k_hat = k_new
                 self.x_e = -self.theta[1] / k_new
@@ -270,6 +294,7 @@ class ImpedanceController(ForceController):
             gain = P * phi / (lam + phi * P * phi)
             error = force - self.k_hat * phi
             self.k_hat = max(self.k_hat + gain * error, 1.0)
+            self.k_raw = self.k_hat
             self.P_scalar = (P - gain * phi * P) / lam
         # adaptive forgetting (paper §3.3): toward 1 while the error is below its running mean; a
         # sudden error far above it is a change of the environment: forget and reset the covariance
@@ -292,6 +317,7 @@ class ImpedanceController(ForceController):
     def force_law(self, time, dt, force):
         v = self.values
         f_ref, x = v[self.i_f_ref], v[self.i_x]
+        surface = v[self.i_estimate_surface] >= 0.5
         # identification: RLS while informative, paused when the mean force meets f_r
         if v[self.i_identify] >= 0.5:
             self.force_sum += force
@@ -300,22 +326,32 @@ class ImpedanceController(ForceController):
                 mean = self.force_sum / self.force_count
                 if abs(mean - f_ref) <= v[self.i_stop_tolerance]:
                     self.identifying = False
-                elif force > v[self.i_rls_min_force] and x - self.x_e > v[self.i_rls_min_deflection]:
+                elif force > v[self.i_rls_min_force] and x - self.x_e > v[self.i_rls_min_deflection] and (
+                        not surface or abs(x - self.x_last_update) >= v[self.i_rls_min_step]):
                     self._rls_update(x, force)
+                    self.x_last_update = x
                     self.force_sum, self.force_count = 0.0, 0
+                    self.above_conductor = self.above_conductor + 1 if self.k_raw > v[self.i_conductor_stiffness] else 0
             elif abs(force - f_ref) > v[self.i_restart_tolerance]:
                 self.identifying = True
                 self.lam = v[self.i_forgetting]
                 self._reset_covariance()
                 self.force_sum, self.force_count = 0.0, 0
         self._publish_estimates()
-        if v[self.i_detect_conductor] >= 0.5 and self.k_hat > v[self.i_conductor_stiffness]:
+        if v[self.i_detect_conductor] >= 0.5 and self.above_conductor >= v[self.i_detect_updates]:
             self.hold(x - v[self.i_hold_backoff])
             return self.track_position(self.hold_position, dt)
+        # the stiffness the impedance works with: bounded, since a cut advancing at constant force
+        # makes the identified local slope meaningless (near 0) until the conductor is reached
+        k_env = min(max(self.k_hat, v[self.i_k_env_min]), v[self.i_k_env_max])
+        if surface and force > v[self.i_rls_min_force]:
+            x_e = x - force / k_env  # the (moving) groove bottom: blade less the elastic indentation
+        else:
+            x_e = self.x_e
         # impedance filter, implicit Euler (unconditionally stable at any k̂)
-        scale = self.k_hat / v[self.i_k_env_initial] if v[self.i_schedule_gains] >= 0.5 else 1.0
+        scale = k_env / v[self.i_k_env_initial] if v[self.i_schedule_gains] >= 0.5 else 1.0
         m, b, k = (scale * v[self.i_m_impedance], scale * v[self.i_b_impedance], scale * v[self.i_k_impedance])
-        x_r = f_ref / self.k_hat + self.x_e
+        x_r = f_ref / k_env + x_e
         if not (self.loop.last_error is not None and getattr(self.loop, "saturated", False)
                 and (self.v_f > 0) == (self.loop.last_error > 0)):
             # guard: hold the filter while the voltage saturates in the direction x_f moves

@@ -88,7 +88,9 @@ class Plant:
         e = x - c["gap"] - cut_depth
         if e <= 0:
             return 0.0
-        k_ins, k_cond, cb = c["k_insulation"], c["k_conductor"], self.compliance_bend
+        # the remaining layer stiffens as it thins (Winkler layer: k_insulation is the full layer's)
+        k_ins = c["k_insulation"] * c["insulation_thickness"] / max(residue, 1e-6)
+        k_cond, cb = c["k_conductor"], self.compliance_bend
         if e <= residue * (1 + kappa * k_ins * cb):
             return max(kappa * k_ins * e / (1 + kappa * k_ins * cb) + c["d_insulation"] * v, 0.0)
         elastic = kappa * (k_ins * residue + k_cond * (e - residue)) / (1 + kappa * k_cond * cb)

@@ -66,6 +66,8 @@ model CablePlant
   Real kappa(unit = "1") "stiffness_scale * unevenness";
   Real e(unit = "m") "rigid-cable indentation below the cut surface";
   Real e_c(unit = "m") "indentation e at which the blade reaches the conductor";
+  Real k_layer(unit = "N/m")
+    "stiffness of the remaining layer: k_insulation T / residue (Winkler layer E A / r; k_insulation is the full layer's)";
   Real f_el(unit = "N") "elastic contact force";
   Real penetration(unit = "m") "blade net of bending minus conductor surface";
   discrete Real damage_hold(unit = "m", start = 0, fixed = true) "sampled peak hold";
@@ -76,14 +78,15 @@ equation
     + sin(2 * pi * s / (unevenness_wavelength / 2.618033988749895) + seed * 3 * golden_angle)) / 3;
   kappa = stiffness_scale * unevenness;
   residue = insulation_thickness - cut_depth;
+  k_layer = k_insulation * insulation_thickness / max(residue, 1e-6);
   e = x - gap - cut_depth;
-  e_c = residue * (1 + kappa * k_insulation * compliance_bend);
+  e_c = residue * (1 + kappa * k_layer * compliance_bend);
   f_el = if e <= 0 then 0
-    elseif e <= e_c then kappa * k_insulation * e / (1 + kappa * k_insulation * compliance_bend)
-    else kappa * (k_insulation * residue + k_conductor * (e - residue)) / (1 + kappa * k_conductor * compliance_bend);
+    elseif e <= e_c then kappa * k_layer * e / (1 + kappa * k_layer * compliance_bend)
+    else kappa * (k_layer * residue + k_conductor * (e - residue)) / (1 + kappa * k_conductor * compliance_bend);
   layer = if e <= 0 then 0 elseif e <= e_c then 1 else 2;
   contact_stiffness = if e <= 0 then 0
-    elseif e <= e_c then kappa * k_insulation / (1 + kappa * k_insulation * compliance_bend)
+    elseif e <= e_c then kappa * k_layer / (1 + kappa * k_layer * compliance_bend)
     else kappa * k_conductor / (1 + kappa * k_conductor * compliance_bend);
   f = if e <= 0 then 0
     elseif e <= e_c then max(f_el + d_insulation * v, 0)

@@ -5,10 +5,11 @@
  *   e      = x - gap - cut_depth                           rigid-cable indentation below the cut surface
  *   r      = insulation_thickness - cut_depth              residue (insulation left under the blade)
  *   c_b    = span^3 / (3 EI)                               cantilever compliance, in series with the contact
+ *   k_r    = k_ins T / max(r, R_FLOOR)                     the remaining layer (Winkler: E A / r, k_ins = E A / T)
  *   f_el   = 0                                                          e <= 0      (gap)
- *          = kappa k_ins e / (1 + kappa k_ins c_b)                      e <= e_c    (insulation)
- *          = kappa (k_ins r + k_cond (e - r)) / (1 + kappa k_cond c_b)  e >  e_c    (conductor)
- *            with e_c = r (1 + kappa k_ins c_b): the blade net of bending reaches the conductor
+ *          = kappa k_r e / (1 + kappa k_r c_b)                          e <= e_c    (insulation)
+ *          = kappa (k_r r + k_cond (e - r)) / (1 + kappa k_cond c_b)    e >  e_c    (conductor)
+ *            with e_c = r (1 + kappa k_r c_b): the blade net of bending reaches the conductor
  *   f      = max(f_el + d_layer v, 0) in contact
  *   d(cut_depth)/dt       = (f - F_cut)/c_cut  while cutting, f > F_cut and cut_depth < insulation_thickness
  *   d(stripped_length)/dt = rotation_speed * pitch  while residue < residue_tolerance
@@ -22,10 +23,12 @@
 #define GOLDEN_RATIO 1.618033988749895
 #define GOLDEN_RATIO_SQ 2.618033988749895
 #define K_BEND_RIGID 1e30                  /* reported k_bend for span = 0 */
+#define R_FLOOR 1e-6                       /* [m] residue below which the layer stiffness stops growing */
 
 /* Everything the contact law gives for one state (cut_depth) at the held inputs. */
 typedef struct {
-    double unevenness, kappa, residue, e, e_c, f_el, f, contact_stiffness, bending_deflection, depth, penetration;
+    double unevenness, kappa, residue, k_layer, e, e_c, f_el, f, contact_stiffness, bending_deflection, depth,
+        penetration;
     int layer;
 } Contact;
 
@@ -44,8 +47,10 @@ static Contact contact(const ModelVariables *v, double cut_depth) {
     c.unevenness = 1.0 + v->unevenness_amplitude * unevenness_shape(v, s);
     c.kappa = v->stiffness_scale * c.unevenness;
     c.residue = v->insulation_thickness - cut_depth;
+    /* a thinner remaining layer is stiffer: k_insulation is the stiffness of the full, uncut layer */
+    c.k_layer = v->k_insulation * v->insulation_thickness / fmax(c.residue, R_FLOOR);
     c.e = v->x - v->gap - cut_depth;
-    c.e_c = c.residue * (1.0 + c.kappa * v->k_insulation * cb);
+    c.e_c = c.residue * (1.0 + c.kappa * c.k_layer * cb);
     if (c.e <= 0.0) {
         c.layer = 0;
         c.f_el = 0.0;
@@ -53,12 +58,12 @@ static Contact contact(const ModelVariables *v, double cut_depth) {
         c.f = 0.0;
     } else if (c.e <= c.e_c) {
         c.layer = 1;
-        c.f_el = c.kappa * v->k_insulation * c.e / (1.0 + c.kappa * v->k_insulation * cb);
-        c.contact_stiffness = c.kappa * v->k_insulation / (1.0 + c.kappa * v->k_insulation * cb);
+        c.f_el = c.kappa * c.k_layer * c.e / (1.0 + c.kappa * c.k_layer * cb);
+        c.contact_stiffness = c.kappa * c.k_layer / (1.0 + c.kappa * c.k_layer * cb);
         c.f = fmax(c.f_el + v->d_insulation * v->v, 0.0);
     } else {
         c.layer = 2;
-        c.f_el = c.kappa * (v->k_insulation * c.residue + v->k_conductor * (c.e - c.residue)) /
+        c.f_el = c.kappa * (c.k_layer * c.residue + v->k_conductor * (c.e - c.residue)) /
                  (1.0 + c.kappa * v->k_conductor * cb);
         c.contact_stiffness = c.kappa * v->k_conductor / (1.0 + c.kappa * v->k_conductor * cb);
         c.f = fmax(c.f_el + v->d_conductor * v->v, 0.0);

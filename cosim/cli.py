@@ -96,6 +96,35 @@ def _print_summary(result) -> None:
         print(f"wrote         {path}")
 
 
+def _cmd_compare(args) -> int:
+    from . import compare as cmp
+    from .scenario import ScenarioError
+
+    out = Path(args.output) if args.output else Path("results") / f"compare_{Path(args.scenario).stem}"
+    controllers = args.controllers.split(",") if args.controllers else None
+    try:
+        names = cmp.controller_names()
+        for name in controllers or []:
+            if name not in names:
+                print(f"cosim compare: unknown controller '{name}'; the controllers are {names}", file=sys.stderr)
+                return 2
+
+        def progress(done, total, controller, trial):
+            if not args.quiet:
+                print(f"[{done}/{total}] trial {trial} {controller}", file=sys.stderr)
+
+        runs, table, frames, roles = cmp.compare(args.scenario, n=args.n, seed=args.seed, controllers=controllers,
+                                                 progress=progress)
+    except ScenarioError as exc:
+        print(f"cosim compare: error: {exc}", file=sys.stderr)
+        return 2
+    files = cmp.write(out, runs, table, frames, roles)
+    print(cmp.format_table(table))
+    for path in files:
+        print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="cosim",
@@ -139,6 +168,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", action="store_true", help="also write PNG figures (force, position, voltage, current)")
     p.add_argument("--csv", action="store_true", help="write result.csv instead of result.parquet")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser(
+        "compare",
+        help="every controller on a seeded Monte Carlo of cables: a table like the paper's Table 2",
+        description="Run every force controller (or --controllers) on the same plant over N seeded cable "
+        "variations (insulation thickness 2.5-3.4 mm, insulation and conductor stiffness, unevenness) and "
+        "print and save a table like the paper's Table 2: accuracy (successes/attempts, 95%% Wilson "
+        "interval), efficiency m/min, an objective stability score (see cosim/metrics.py), force RMSE and "
+        "the p-value of a paired Wilcoxon signed-rank test of RLS-impedance against each baseline. Writes "
+        "runs.csv, table.csv, table.md and figures.",
+    )
+    p.add_argument("scenario", help="scenario file, e.g. scenarios/full_operation.toml")
+    p.add_argument("-n", type=int, default=20, help="number of cables (default 20)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the cable draw (default 0)")
+    p.add_argument("--controllers", help="comma-separated subset, e.g. rls_impedance,pid_force")
+    p.add_argument("-o", "--output", help="output folder (default results/compare_<scenario>)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=_cmd_compare)
     return parser
 
 

@@ -368,12 +368,15 @@ class RLSImpedance(ImpedanceController):
     """The paper's method: impedance control with online RLS stiffness identification."""
 
 
+GENERAL_FIXED = (("identify", 0.0), ("estimate_surface", 0.0), ("schedule_gains", 0.0))
+
+
 @register_block("general_impedance")
 class GeneralImpedance(ImpedanceController):
-    """The paper's "general impedance": fixed k̂_env and x_e, fixed gains."""
+    """The paper's "general impedance": fixed k̂_env and x_e, fixed gains — no identification of any
+    kind, whatever `identify`, `estimate_surface` or `schedule_gains` are set to."""
 
-    def __init__(self, name):
-        super().__init__(name)
-        for key, value in (("identify", 0.0), ("schedule_gains", 0.0)):
-            self._start_values[self.index[key]] = value
+    def start(self, time):
+        for key, value in GENERAL_FIXED:
             self.values[self.index[key]] = value
+        super().start(time)

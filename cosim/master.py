@@ -253,6 +253,7 @@ class Execution:
                 raise ValueError(f"event at t = {ev.time:g} s lies outside [{settings.start:g}, {settings.stop:g}] s")
             self.events.append((step_index, k, ev))
         self.events.sort(key=lambda item: (item[0], item[1]))
+        self.all_events = list(self.events)  # `events` is consumed while running
         self.rows_written = 0
 
     def default_recorded(self) -> list[str]:

@@ -1,7 +1,23 @@
 """Metrics computed from result frames.
 
 Columns are found by role, not by component name: the cable is the component whose model is
-CablePlant, and so on (`roles` maps a role to the component's name in the scenario).
+CablePlant, the controller the Python block, and so on (`roles` maps a role to the component's
+name). Force-tracking metrics are taken over the *force-control phase* (controller.phase == 1 when
+the controller reports phases, else from first contact on). Key names carry their unit.
+
+| metric | definition |
+|---|---|
+| force_rmse_N, force_max_error_N, force_iae_Ns | RMS, max and integral of abs(f − f_r) over the force-control phase |
+| steady_state_error_N / _pct | mean f − f_r over the last `steady_window` s of the force-control phase (% of f_r) |
+| overshoot_after_jump_pct | after a stiffness jump: the largest abs(f − f_r) once the force has first come back to f_r (the jump's own spike is physics, not overshoot), % of f_r |
+| settling_time_2pct_s, _5pct_s | time from the jump until abs(f − f_r) stays within 2 % / 5 % of f_r |
+| stiffness_error_pct | abs(k̂_env − k_true)/k_true at the end, k_true the cable's contact_stiffness output |
+| stiffness_convergence_s | time from the jump (or contact) until k̂_env stays within 5 % of k_true |
+| stability_score | 10 / (1 + σ_e / (0.02 mean f_r)), σ_e the standard deviation of f − f_r over the force-control phase once the force has reached its reference (after contact and after each jump: from the first time abs(f − f_r) ≤ 5 % f_r, at least 0.2 s later): 10 for a steady force, 5 for a 2 % ripple |
+| conductor_damage_m, residue_m, stripped_length_m | the cable's outputs at the end |
+| operation_time_s | until the blade is back within 0.1 mm of its start after the release, else the run's length |
+| efficiency_m_per_min | stripped_length / operation_time |
+| success | cut through (residue ≤ residue_tolerance), conductor_damage ≤ damage_tolerance, stripped_length > 0 (cutting scenarios only) |
 """
 
 from __future__ import annotations
@@ -11,6 +27,11 @@ import math
 import numpy as np
 import pandas as pd
 
+RESIDUE_TOLERANCE = 50e-6  # [m] the cut counts as through (CablePlant.residue_tolerance)
+DAMAGE_TOLERANCE = 10e-6  # [m] elastic blade contact on the bare conductor of at most ~50 N (5e6 N/m): no scoring
+SETTLE_EXCLUSION = 0.2  # [s] left out of the stability score after contact and after each jump
+STEADY_WINDOW = 0.5  # [s]
+
 
 def _column(frame: pd.DataFrame, roles: dict[str, str], role: str, variable: str):
     name = roles.get(role)
@@ -18,16 +39,31 @@ def _column(frame: pd.DataFrame, roles: dict[str, str], role: str, variable: str
     return frame[column].to_numpy() if column in frame.columns else None
 
 
-def compute(frame: pd.DataFrame, roles: dict[str, str]) -> dict[str, float]:
-    """Summary metrics of one run (units in the key names' docs in the README)."""
+def _settling_time(t, error, band, start_index) -> float:
+    """Time from t[start_index] until abs(error) stays within band to the end; nan if never."""
+    outside = np.nonzero(np.abs(error[start_index:]) > band)[0]
+    if len(outside) == 0:
+        return 0.0
+    last = start_index + outside[-1]
+    if last + 1 >= len(t):
+        return math.nan
+    return float(t[last + 1] - t[start_index])
+
+
+def compute(frame: pd.DataFrame, roles: dict[str, str], jump_times=(), cutting: bool | None = None,
+            residue_tolerance: float = RESIDUE_TOLERANCE, damage_tolerance: float = DAMAGE_TOLERANCE) -> dict:
+    """Metrics of one run; `jump_times` are the times of stiffness changes (scenario events)."""
     out: dict[str, float] = {}
     if len(frame) == 0:
         return out
     t = frame.index.to_numpy()
     force = _column(frame, roles, "cable", "f")
+    reference = _column(frame, roles, "reference", "value")
+    if reference is None:
+        reference = _column(frame, roles, "controller", "f_ref")
+    phase = _column(frame, roles, "controller", "phase")
     if force is not None:
         out["peak_force_N"] = float(np.max(force))
-        out["final_force_N"] = float(force[-1])
         contact = np.nonzero(force > 0)[0]
         out["first_contact_s"] = float(t[contact[0]]) if len(contact) else math.nan
     for variable, key in (("cut_depth", "cut_depth_m"), ("conductor_damage", "conductor_damage_m"),
@@ -41,12 +77,86 @@ def compute(frame: pd.DataFrame, roles: dict[str, str]) -> dict[str, float]:
     voltage = _column(frame, roles, "motor", "u")
     if voltage is not None:
         out["max_abs_voltage_V"] = float(np.max(np.abs(voltage)))
-    reference = _column(frame, roles, "reference", "value")
-    if force is not None and reference is not None and len(contact):
-        # tracking quality from first contact on, where force control is possible at all
-        error = force[contact[0]:] - reference[contact[0]:]
-        dt = np.diff(t[contact[0]:], prepend=t[contact[0]])
-        out["force_rmse_N"] = float(np.sqrt(np.mean(error ** 2)))
-        out["force_max_error_N"] = float(np.max(np.abs(error)))
-        out["force_iae_Ns"] = float(np.sum(np.abs(error) * dt))
+        out["saturated_fraction"] = float(np.mean(np.abs(voltage) >= 0.999 * np.max(np.abs(voltage)))) if np.max(
+            np.abs(voltage)) > 0 else 0.0
+
+    if force is not None and reference is not None:
+        if phase is not None:
+            mask = phase == 1.0
+        else:
+            mask = np.zeros(len(t), dtype=bool)
+            if len(contact):
+                mask[contact[0]:] = True
+        if mask.any():
+            out.update(_tracking(t, force, reference, mask, jump_times))
+
+    stiffness = _column(frame, roles, "controller", "k_env_estimate")
+    true_stiffness = _column(frame, roles, "cable", "contact_stiffness")
+    if stiffness is not None and true_stiffness is not None and true_stiffness[-1] > 0:
+        out["stiffness_error_pct"] = float(100 * abs(stiffness[-1] - true_stiffness[-1]) / true_stiffness[-1])
+        starts = [tj for tj in jump_times if tj <= t[-1]] or ([out.get("first_contact_s")] if force is not None else [])
+        if starts and not math.isnan(starts[-1]):
+            i0 = int(np.searchsorted(t, starts[-1]))
+            rel = np.abs(stiffness - true_stiffness) / np.maximum(true_stiffness, 1e-30)
+            out["stiffness_convergence_s"] = _settling_time(t, rel, 0.05, i0)
+
+    if position is not None:
+        operation_end = t[-1]
+        if phase is not None and np.any(phase == 3.0):  # the release: the screw reverses
+            i_release = int(np.argmax(phase == 3.0))
+            back = np.nonzero(np.abs(position[i_release:] - position[0]) < 1e-4)[0]
+            if len(back):
+                operation_end = t[i_release + back[0]]
+        out["operation_time_s"] = float(operation_end - t[0])
+        if "stripped_length_m" in out and out["operation_time_s"] > 0:
+            out["efficiency_m_per_min"] = 60.0 * out["stripped_length_m"] / out["operation_time_s"]
+    if cutting and "residue_m" in out and "conductor_damage_m" in out:
+        out["success"] = float(out["residue_m"] <= residue_tolerance and out["conductor_damage_m"] <= damage_tolerance
+                               and out.get("stripped_length_m", 0.0) > 0)
+    return out
+
+
+def _tracking(t, force, reference, mask, jump_times) -> dict:
+    out = {}
+    idx = np.nonzero(mask)[0]
+    error = force - reference
+    e = error[idx]
+    dt = np.diff(t, prepend=t[0])
+    out["force_rmse_N"] = float(np.sqrt(np.mean(e ** 2)))
+    out["force_max_error_N"] = float(np.max(np.abs(e)))
+    out["force_iae_Ns"] = float(np.sum(np.abs(e) * dt[idx]))
+    t_end = t[idx[-1]]
+    steady = idx[t[idx] >= t_end - STEADY_WINDOW]
+    f_ref_steady = float(np.mean(np.abs(reference[steady]))) or 1.0
+    out["steady_state_error_N"] = float(np.mean(error[steady]))
+    out["steady_state_error_pct"] = 100 * out["steady_state_error_N"] / f_ref_steady
+    # stability: the force ripple about its mean error once the force has reached its reference,
+    # i.e. without the transients after contact and after each jump (until abs(error) first falls
+    # within 5 % of f_r, and at least SETTLE_EXCLUSION)
+    keep = mask.copy()
+    band = 0.05 * np.abs(reference)
+    for t_start in [t[idx[0]]] + [tj for tj in jump_times if t[idx[0]] < tj <= t[idx[-1]]]:
+        i0 = int(np.searchsorted(t, t_start))
+        inside = np.nonzero(np.abs(error[i0:]) <= band[i0:])[0]
+        t_enter = t[i0 + inside[0]] if len(inside) else math.inf
+        keep &= ~((t >= t_start) & (t < max(t_enter, t_start + SETTLE_EXCLUSION)))
+    if keep.sum() > 2:
+        sigma = float(np.std(error[keep]))
+        scale = 0.02 * max(float(np.mean(np.abs(reference[keep]))), 1e-9)
+        out["force_ripple_N"] = sigma
+        out["stability_score"] = 10.0 / (1.0 + sigma / scale)
+    # after the (last) stiffness jump inside the force-control phase
+    jumps = [tj for tj in jump_times if t[idx[0]] < tj <= t_end]
+    if jumps:
+        tj = jumps[-1]
+        j0 = int(np.searchsorted(t, tj))
+        after = np.arange(j0, idx[-1] + 1)
+        err = error[after]
+        f_ref_j = max(float(np.mean(np.abs(reference[after]))), 1e-9)
+        sign_change = np.nonzero(np.sign(err) != np.sign(err[0]))[0]
+        if len(sign_change):
+            out["overshoot_after_jump_pct"] = float(100 * np.max(np.abs(err[sign_change[0]:])) / f_ref_j)
+        for band, key in ((0.02, "settling_time_2pct_s"), (0.05, "settling_time_5pct_s")):
+            out[key] = _settling_time(t[after], err, band * f_ref_j, 0)
+        out["jump_peak_force_N"] = float(np.max(force[after]))
     return out

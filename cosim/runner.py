@@ -45,6 +45,19 @@ def roles_of(execution) -> dict[str, str]:
     return roles
 
 
+def metrics_of(frame, roles: dict[str, str], execution) -> dict:
+    """Metrics with the context the frame alone does not carry: stiffness-jump times and whether
+    the cable cuts."""
+    cable = roles.get("cable")
+    jump_times = sorted({ev.time for _, _, ev in execution.all_events
+                         if ev.component == cable and ev.variable == "stiffness_scale"})
+    cutting = None
+    if cable:
+        spec = execution.by_name[cable].variables.get("cutting")
+        cutting = bool(execution.start_values.get(cable, {}).get("cutting", spec.start if spec else False))
+    return _metrics.compute(frame, roles, jump_times=jump_times, cutting=cutting)
+
+
 def _normalise_overrides(overrides: dict | None, kwargs: dict) -> dict:
     merged = dict(overrides or {})
     for key, value in kwargs.items():  # cable__insulation_thickness=... for cable.insulation_thickness
@@ -88,7 +101,7 @@ def run(scenario: str | Path | dict | Scenario, overrides: dict | None = None, *
         frame = make_frame(execution.times()[:rows], np.array(execution.record[:rows]), execution.columns, units)
     finally:
         execution.close()
-    result = Result(frame=frame, metrics=_metrics.compute(frame, roles), scenario=scenario, status=status,
+    result = Result(frame=frame, metrics=metrics_of(frame, roles, execution), scenario=scenario, status=status,
                     error=error, wall_time=wall, warnings=problems, roles=roles, folder=folder)
     if write_files:
         result.files = write(result, folder, fmt, fmus)

@@ -406,8 +406,10 @@ def build(scenario: Scenario) -> tuple[Execution, list[str]]:
                            f"unconnected input (it is a {spec.variability} {spec.causality}"
                            f"{', connected from ' + driven[ref] if ref in driven else ''})")
             value = _check_value(scenario, comp, var, ev["value"], f"{key}.value", path + ["value"])
-            if not start <= time <= stop:
-                raise _err(scenario, f"{key}.time", path + ["time"], f"t = {time} s lies outside [{start}, {stop}] s")
+            if not start <= time <= stop:  # e.g. a run shortened by an override: not an error
+                problems.append(f"{key} at t = {time} s lies outside [{start}, {stop}] s: it never happens")
+                warnings.warn(problems[-1], ScenarioWarning, stacklevel=2)
+                continue
             k_step = round((time - start) / step)
             if abs(start + k_step * step - time) > 1e-9 * max(1.0, abs(time)):
                 raise _err(scenario, f"{key}.time", path + ["time"], f"t = {time} s is not on a macro-step boundary "

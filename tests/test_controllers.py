@@ -1,0 +1,136 @@
+"""Force controllers on the co-simulated plant: the physics the paper's method is about, checked
+against DESIGN.md's formulas and the cable's own stiffness output — never against stored numbers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cosim
+from cosim.compare import compare, controller_names, format_table, wilson_interval
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENARIOS = ROOT / "scenarios"
+JUMP = SCENARIOS / "constant_force_stiffness_jump.toml"
+
+
+def with_block(path: Path, block: str) -> str:
+    return path.read_text().replace('block = "rls_impedance"', f'block = "{block}"')
+
+
+@pytest.fixture(scope="module")
+def jump_runs():
+    return {block: cosim.run(with_block(JUMP, block), write_files=False)
+            for block in ("rls_impedance", "general_impedance")}
+
+
+def steady(frame, column, t0=3.5, t1=4.0):
+    return float(frame[column].loc[t0:t1].mean())
+
+
+def test_rls_removes_the_steady_error_after_a_tenfold_stiffness_step(jump_runs):
+    frame = jump_runs["rls_impedance"].frame
+    f_ref = 20.0
+    assert frame["cable.contact_stiffness"].loc[3.0] > 9 * frame["cable.contact_stiffness"].loc[1.9]  # the step
+    assert abs(steady(frame, "cable.f") - f_ref) < 0.01 * f_ref
+    assert abs(steady(frame, "cable.f", 1.5, 1.99) - f_ref) < 0.01 * f_ref  # and before it
+
+
+def test_rls_estimate_converges_to_the_true_stiffness(jump_runs):
+    frame = jump_runs["rls_impedance"].frame
+    for t in (1.9, 3.9):  # before and after the step
+        k_true = frame["cable.contact_stiffness"].loc[t]
+        assert frame["controller.k_env_estimate"].loc[t] == pytest.approx(k_true, rel=0.05)
+
+
+def test_general_impedance_keeps_the_steady_error_of_the_formula(jump_runs):
+    """(f − f_r)/f_r = k/(k + k_env) · (k_env/k̂_env − 1), DESIGN.md."""
+    frame = jump_runs["general_impedance"].frame
+    f_ref, k, k_hat = 20.0, 1e4, 5e4  # f_r of the scenario; k_impedance and k_env_initial defaults
+    k_env = steady(frame, "cable.contact_stiffness")
+    predicted = k / (k + k_env) * (k_env / k_hat - 1)
+    measured = (steady(frame, "cable.f") - f_ref) / f_ref
+    assert predicted > 0.1  # a real error: 17.6 % on a tenfold step
+    assert measured == pytest.approx(predicted, rel=0.10)
+    # before the step k_env = k̂_env: no error
+    assert abs(steady(frame, "cable.f", 1.5, 1.99) - f_ref) < 0.01 * f_ref
+
+
+def test_metrics_of_the_jump_run(jump_runs):
+    rls, general = jump_runs["rls_impedance"].metrics, jump_runs["general_impedance"].metrics
+    assert abs(rls["steady_state_error_pct"]) < 1.0 < general["steady_state_error_pct"]
+    assert rls["settling_time_5pct_s"] < 1.0 and np.isnan(general["settling_time_5pct_s"])
+    assert rls["stiffness_error_pct"] < 5.0 and general["stiffness_error_pct"] > 80.0
+    assert rls["force_rmse_N"] < general["force_rmse_N"]
+    assert rls["jump_peak_force_N"] > 150  # the tenfold spike of the plant itself (physics)
+
+
+@pytest.mark.parametrize("scenario", ["sine_force_stiffness_jump", "ramp_force_stiffness_jump"])
+def test_rls_tracks_moving_references_after_the_jump(scenario):
+    frame = cosim.run(SCENARIOS / f"{scenario}.toml", write_files=False).frame
+    window = frame.loc[3.0:4.0]
+    error = window["cable.f"] - window["reference.value"]
+    assert np.sqrt(np.mean(error ** 2)) < 0.05 * window["reference.value"].mean()
+
+
+def test_full_operation_cuts_through_without_damaging_the_conductor():
+    result = cosim.run(SCENARIOS / "full_operation.toml", write_files=False)
+    m = result.metrics
+    assert m["residue_m"] <= 50e-6 and m["conductor_damage_m"] <= 10e-6 and m["success"] == 1.0
+    assert m["stripped_length_m"] > 0.05 and 0 < m["efficiency_m_per_min"]
+    frame = result.frame
+    assert frame["gear.x"].iloc[-1] == pytest.approx(0.0, abs=1e-4)  # released and returned
+    phases = frame["controller.phase"].to_numpy()
+    assert list(dict.fromkeys(phases)) == [0.0, 1.0, 2.0, 3.0]  # approach, force, hold, retract
+
+
+@pytest.mark.parametrize("controller", controller_names())
+def test_every_controller_runs_the_full_operation(controller):
+    result = cosim.run(with_block(SCENARIOS / "full_operation.toml", controller), write_files=False)
+    plant = [c for c in result.frame.columns if c.split(".")[0] in ("motor", "gear", "cable")]
+    assert result.ok and np.isfinite(result.frame[plant + ["controller.u"]].to_numpy()).all()
+    assert result.frame.index[-1] == 13.0
+
+
+def test_sensor_options_are_honoured():
+    text = with_block(JUMP, "rls_impedance")
+    base = cosim.run(text, {"simulation.stop": 1.2}, write_files=False).frame
+    noisy = cosim.run(text, {"simulation.stop": 1.2, "controller.sensor_noise": 0.5, "controller.noise_seed": 3,
+                             "controller.quantization": 0.1, "controller.sensor_filter_tau": 0.0},
+                      write_files=False).frame
+    measured = noisy["controller.f_measured"].loc[0.8:1.2].to_numpy()
+    assert np.allclose(measured / 0.1, np.round(measured / 0.1), atol=1e-9)  # quantized
+    residual = measured - noisy["cable.f"].loc[0.8:1.2].to_numpy()
+    assert 0.3 < np.std(residual) < 0.7  # the noise of the given standard deviation
+    again = cosim.run(text, {"simulation.stop": 1.2, "controller.sensor_noise": 0.5, "controller.noise_seed": 3,
+                             "controller.quantization": 0.1}, write_files=False).frame
+    assert np.array_equal(again.to_numpy(), noisy.to_numpy(), equal_nan=True)  # seeded
+    filtered = cosim.run(text, {"simulation.stop": 1.2, "controller.sensor_noise": 0.5, "controller.noise_seed": 3,
+                                "controller.sensor_filter_tau": 0.01}, write_files=False).frame
+    smooth = filtered["controller.f_measured"].loc[0.8:1.2].to_numpy() - filtered["cable.f"].loc[0.8:1.2].to_numpy()
+    assert np.std(np.diff(smooth)) < 0.5 * np.std(np.diff(residual))
+    slow = cosim.run(text, {"simulation.stop": 1.2, "controller.sample_period": 0.005}, write_files=False).frame
+    u = slow["controller.u"].to_numpy()
+    changes = np.nonzero(np.diff(u))[0] + 1
+    assert len(changes) and np.all(changes % 5 == 0)  # the voltage changes only every 5th step
+    assert not base.equals(noisy)
+
+
+def test_wilson_interval():
+    lo, hi = wilson_interval(19, 20)
+    assert lo < 0.95 < hi and hi <= 1.0
+    assert wilson_interval(0, 10)[0] == 0.0
+
+
+def test_compare_makes_the_table(tmp_path):
+    runs, table, frames, roles = compare(JUMP, n=3, seed=1, controllers=["rls_impedance", "general_impedance"])
+    assert len(runs) == 6 and set(table.controller) == {"rls_impedance", "general_impedance"}
+    # the same cable for both controllers in each trial
+    by_trial = runs.groupby("trial")["cable.insulation_thickness"].nunique()
+    assert (by_trial == 1).all() and runs["cable.insulation_thickness"].nunique() == 3
+    general = table.set_index("controller").loc["general_impedance"]
+    assert 0.0 <= general.wilcoxon_p_rmse_vs_rls <= 1.0
+    assert "| rls_impedance |" in format_table(table)
+    assert set(frames) == {"rls_impedance", "general_impedance"}

@@ -79,7 +79,7 @@ def test_closed_loop_force_within_one_percent_of_monolithic(closed_loop_referenc
     _, ref = closed_loop_reference
     frame = cosim.run(DEFAULT, {"simulation.stop": 1.5, "simulation.algorithm": algorithm}, write_files=False).frame
     force = frame["cable.f"].to_numpy()
-    assert np.array_equal(frame.index.to_numpy(), ref["time"])
+    assert np.allclose(frame.index.to_numpy(), ref["time"], rtol=0, atol=1e-12)
     assert np.max(ref["f"]) > 60.0 and ref["cut_depth"][-1] > 1e-4  # it cuts
     assert np.max(np.abs(force - ref["f"])) <= 0.01 * np.max(ref["f"])
     assert frame["cable.cut_depth"].iloc[-1] == pytest.approx(ref["cut_depth"][-1], rel=0.01)

@@ -105,12 +105,13 @@ class PIDForce(BaselineController):
     is the one quantity learned online — the bias voltage the drive needs to hold f_r."""
 
     VARIABLES = [
-        parameter("kp", 0.15, "V/N", "proportional gain: crossover ~10 rad/s on the 5e4 N/m insulation and "
-                  "~100 rad/s after the tenfold stiffness jump (module docstring)", min=0.0),
-        parameter("ki", 0.6, "V/(N.s)", "integral gain: PI zero at Ki/Kp = 4 rad/s, below the crossover on "
-                  "the insulation (removes the error the drive's force leak d leaves)", min=0.0),
-        parameter("kd", 2e-4, "V.s/N", "derivative gain: a lead zero at Kp/Kd = 750 rad/s, some phase back at "
-                  "the high-stiffness crossover", min=0.0),
+        parameter("kp", 0.2, "V/N", "proportional gain: crossover ~14 rad/s on the 5e4 N/m insulation and "
+                  "~140 rad/s after the tenfold stiffness jump (module docstring); tuned on the constant-force "
+                  "scenario (0.15 recovers slower, the same stability)", min=0.0),
+        parameter("ki", 1.2, "V/(N.s)", "integral gain: PI zero at Ki/Kp = 6 rad/s, below the crossover on "
+                  "the insulation (removes the error the drive's force leak d leaves); tuned as kp", min=0.0),
+        parameter("kd", 5e-5, "V.s/N", "derivative gain: a lead zero at Kp/Kd = 4000 rad/s, i.e. barely any: "
+                  "more (2e-4) slowed the recovery after the stiffness jump in the tuning runs", min=0.0),
         *_SHARED,
         local("integral_voltage", "V", "integral term Ki ∫e (learned online)"),
     ]
@@ -181,9 +182,10 @@ class FuzzyPID(BaselineController):
     weighted-average defuzzification). Adapts: Kp, Ki, Kd (locals ``kp_adapted`` etc.)."""
 
     VARIABLES = [
-        parameter("kp", 0.12, "V/N", "nominal proportional gain (the PID's, lowered so that the largest fuzzy "
+        parameter("kp", 0.15, "V/N", "nominal proportional gain (below the PID's, so that the largest fuzzy "
                   "factor 1.4 stays inside the PID's stable range at ten times the stiffness)", min=0.0),
-        parameter("ki", 0.5, "V/(N.s)", "nominal integral gain (the PID's order)", min=0.0),
+        parameter("ki", 1.0, "V/(N.s)", "nominal integral gain (the PID's order; tuned on the constant-force "
+                  "scenario, 0.5 and 1.5 were slower)", min=0.0),
         parameter("kd", 2e-4, "V.s/N", "nominal derivative gain (the PID's)", min=0.0),
         parameter("error_scale", 10.0, "N", "force error mapped to ±1 (PB/NB): half the 20 N reference of the "
                   "paper's tracking tests", min=1e-9),
@@ -227,9 +229,10 @@ class NetworkAdaptive(BaselineController):
     vectors whose outer product is φ (tensor-product network)."""
 
     NETWORK = [
-        parameter("kp", 0.12, "V/N", "proportional gain of the PI part (PID's order, lowered: the network adds "
+        parameter("kp", 0.15, "V/N", "proportional gain of the PI part (below the PID's: the network adds "
                   "loop gain)", min=0.0),
-        parameter("ki", 0.4, "V/(N.s)", "integral gain of the PI part", min=0.0),
+        parameter("ki", 0.4, "V/(N.s)", "integral gain of the PI part (a third of the PID's: the network's "
+                  "centre nodes supply the rest of the integral action)", min=0.0),
         parameter("error_scale", 10.0, "N", "force error mapped to z = ±1 (half the 20 N tracking reference)",
                   min=1e-9),
         parameter("rate_scale", 500.0, "N/s", "error rate mapped to z = ±1 (a 10 N error at ~50 rad/s)",
@@ -293,9 +296,9 @@ class RBFAdaptive(NetworkAdaptive):
     Adapts: the 25 weights (``weight_norm``, ``network_voltage``), from zero."""
 
     VARIABLES = NetworkAdaptive.NETWORK + [
-        parameter("adaptation_gain", 3.0, "V/s", "γ of the weight law (with s = e/error_scale: a 10 N error "
-                  "moves a fully active weight by 3 V/s, an integral action ~0.3 V/(N·s) at the centre, "
-                  "comparable to the PI's)", min=0.0),
+        parameter("adaptation_gain", 10.0, "V/s", "γ of the weight law (with s = e/error_scale: a 10 N error "
+                  "moves a fully active weight by 10 V/s, an integral action ~1 V/(N·s) at the centre, the "
+                  "PID's order; 3 V/s recovered slower from the stiffness jump in the tuning runs)", min=0.0),
         parameter("rbf_width", 0.5, "1", "Gaussian width b in normalised units: one grid spacing, so "
                   "neighbouring nodes overlap (smooth interpolation)", min=1e-9),
     ]
@@ -345,7 +348,7 @@ class BSplineWaveletAdaptive(NetworkAdaptive):
     (225 weights). Adapts: all weights, from zero."""
 
     VARIABLES = NetworkAdaptive.NETWORK + [
-        parameter("adaptation_gain", 3.0, "V/s", "γ of the weight law (as rbf_adaptive)", min=0.0),
+        parameter("adaptation_gain", 10.0, "V/s", "γ of the weight law (as rbf_adaptive)", min=0.0),
         parameter("wavelet_dilation", 2.0, "1", "a: level-0 dilation; a wavelet of level j spans 7/(2^j a) "
                   "normalised units and the level-0 centres are 1/a apart (a = 2: five on [−1, 1])", min=1e-9),
     ]
@@ -396,19 +399,21 @@ class LogSlidingMode(BaselineController):
     Adapts: K (local ``switching_gain``)."""
 
     VARIABLES = [
-        parameter("lam", 6.0, "1/s", "λ of the surface s = e + λ∫e: the sliding error decays at 6 rad/s "
-                  "(the order of the PID's integral zero)", min=0.0),
+        parameter("lam", 20.0, "1/s", "λ of the surface s = e + λ∫e: on the surface the error decays at "
+                  "20 rad/s; through u_eq it is also a proportional gain λ/(k̂ b_v) = 0.29 V/N (tuned: 6 and 12 "
+                  "were sluggish, 30-40 amplify sensor noise)", min=0.0),
         parameter("k_nominal", 5e4, "N/m", "k̂ of the equivalent control: the insulation's nominal contact "
                   "stiffness (CablePlant.k_insulation); a stiffer cable is the uncertainty the reaching "
                   "law must cover", min=1e-9),
         parameter("speed_per_volt", 1.36e-3, "m/(s.V)", "b_v of the equivalent control: no-load blade speed per "
                   "volt (ServoMotor + GearTrain defaults)", min=1e-12),
-        parameter("boundary_layer", 2.0, "N", "φ: width of the boundary layer (10 % of the 20 N reference)",
-                  min=1e-9),
-        parameter("gain_initial", 0.14, "V", "K at the start (slope K/φ = 0.07 V/N inside the layer)", min=0.0),
+        parameter("boundary_layer", 1.0, "N", "φ: width of the boundary layer (5 % of the 20 N reference; "
+                  "2 N was slower to converge)", min=1e-9),
+        parameter("gain_initial", 0.2, "V", "K at the start (slope K/φ = 0.2 V/N inside the layer, the PID's kp)",
+                  min=0.0),
         parameter("gain_min", 0.1, "V", "lower bound of K (the leak's target)", min=0.0),
-        parameter("gain_max", 0.3, "V", "upper bound of K: slope 0.15 V/N, the PID's stable proportional gain "
-                  "at ten times the stiffness", min=0.0),
+        parameter("gain_max", 0.3, "V", "upper bound of K: with the λ term a slope of ~0.6 V/N, still stable "
+                  "at ten times the stiffness in the tuning runs", min=0.0),
         parameter("gain_rate", 0.05, "V/s", "γ_K: K rises this fast per boundary-layer width of excess abs(s)",
                   min=0.0),
         parameter("gain_leak", 0.5, "1/s", "σ_K: K returns to K_min at this rate inside the layer", min=0.0),

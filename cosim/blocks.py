@@ -103,10 +103,10 @@ class PythonBlock(Component):
             if self._period:
                 self._next_sample = self.start_time + self._period * (
                     math.floor((time - self.start_time) / self._period + 0.5) + 1)
-        np.take(self.values, self._out_idx, out=self.output_values)
+        self.values.take(self._out_idx, out=self.output_values)
 
     def evaluate(self, time):
-        np.put(self.values, self._in_idx, self.input_values)
+        self.values.put(self._in_idx, self.input_values)
         self._sample(time)
 
     def do_step(self, time, step):
@@ -116,7 +116,7 @@ class PythonBlock(Component):
         pass
 
     def record(self):
-        np.take(self.values, self._rec_idx, out=self.record_values)
+        self.values.take(self._rec_idx, out=self.record_values)
 
     def reset(self):
         self.values[:] = self._start_values

@@ -273,14 +273,14 @@ class Execution:
         self._evaluate_feedthrough(s.start)
 
     def _publish(self, comp: Component) -> None:
-        np.put(self.outputs, self._out_signal_idx[comp.name], self._out_buffers[comp.name])
+        self.outputs.put(self._out_signal_idx[comp.name], self._out_buffers[comp.name])
 
     def _evaluate_feedthrough(self, time: float) -> None:
-        for name in self.ft_order:
-            comp, src = self._plans[name][:2]
-            np.take(self.outputs, src, out=comp.input_values)
-            comp.evaluate(time)
-            self._publish(comp)
+        take, put = self.outputs.take, self.outputs.put
+        for comp, src, inputs, evaluate, signal_idx, buffer in self._feedthrough_plan:
+            take(src, out=inputs)
+            evaluate(time)
+            put(signal_idx, buffer)
 
     def run(self, progress=None) -> int:
         """Initialize and run all macro steps; returns the number of recorded rows.
@@ -290,11 +290,15 @@ class Execution:
         gauss_seidel = s.algorithm == "gauss-seidel"
         # everything the step loop touches, bound once: (component, step multiple, plan, methods)
         self._stepping = [(comp, s.step_multiples.get(name, 1), plan[2], plan[3], plan[4], plan[5], plan[6],
-                           plan[1], comp.input_values, comp.do_step, comp.read_outputs)
+                           plan[1], comp.input_values, comp.do_step, comp.read_outputs,
+                           (self._out_signal_idx[name], self._out_buffers[name]))
                           for name in self.order for comp, plan in [(self.by_name[name], self._plans[name])]]
         self._weights = {(order, m): extrapolation_weights(order, m) for order in range(3)
                          for m in {1, *[entry[1] for entry in self._stepping]}}
         self._gauss_seidel = gauss_seidel
+        self._feedthrough_plan = [(self.by_name[name], self._plans[name][1], self.by_name[name].input_values,
+                                   self.by_name[name].evaluate, self._out_signal_idx[name], self._out_buffers[name])
+                                  for name in self.ft_order]
         try:
             self.initialize()
             for k in range(n):
@@ -320,9 +324,10 @@ class Execution:
         order = min(self.settings.extrapolation, k)  # fewer past values at the start: lower order
         # 4. step the components
         outputs, extrapolated = self.outputs, self.extrapolated
+        take_current, take_extrapolated, put = outputs.take, extrapolated.take, outputs.put
         last_m = 0
         for (comp, m, src_fresh, src_stale, in_fresh, in_stale, n_fresh, src, inputs,
-             do_step, read_outputs) in self._stepping:
+             do_step, read_outputs, publish) in self._stepping:
             if k % m:
                 continue
             if m != last_m:  # the mean of the extrapolation over this component's step of m*H
@@ -337,19 +342,19 @@ class Execution:
                 np.copyto(self._extrapolated_discrete, self._history_discrete[k % 3])  # sampled: held
                 last_m = m
             if n_fresh:
-                np.take(outputs, src_fresh, out=in_fresh)
-                np.take(extrapolated, src_stale, out=in_stale)
+                take_current(src_fresh, out=in_fresh)
+                take_extrapolated(src_stale, out=in_stale)
             else:
-                np.take(extrapolated, src, out=inputs)
+                take_extrapolated(src, out=inputs)
             do_step(t, m * H)
             if self._gauss_seidel:
                 read_outputs()
-                self._publish(comp)
+                put(*publish)
         if not self._gauss_seidel:
             for entry in self._stepping:
                 if k % entry[1] == 0:
                     entry[10]()
-                    self._publish(entry[0])
+                    put(*entry[11])
         # 5. direct feed-through at t_k+1, then the finiteness check
         self._evaluate_feedthrough(t_next)
         if not math.isfinite(np.dot(outputs, self._zero_probe)):

@@ -66,12 +66,14 @@ def _normalise_overrides(overrides: dict | None, kwargs: dict) -> dict:
 
 
 def run(scenario: str | Path | dict | Scenario, overrides: dict | None = None, *, output: str | Path | None = None,
-        write_files: bool = True, plot: bool = False, fmt: str | None = None, progress=None, **kwargs) -> Result:
+        write_files: bool = True, plot: bool = False, fmt: str | None = None, progress=None, cache=None,
+        **kwargs) -> Result:
     """Run a scenario (path, TOML text, dict or Scenario) and return its Result.
 
     overrides: {'cable.insulation_thickness': 3.0e-3, 'simulation.stop': 2.0}; keyword arguments
     with '__' for '.' do the same (``cable__insulation_thickness=3e-3``).
     output: result folder (default: the scenario's [output].folder, else results/<scenario name>).
+    cache: a cosim.scenario.SlaveCache to reuse FMU instances across runs (sweeps).
     Raises ScenarioError for a mistake in the scenario and RunFailed when the simulation fails."""
     merged = _normalise_overrides(overrides, kwargs)
     if isinstance(scenario, Scenario):
@@ -80,7 +82,7 @@ def run(scenario: str | Path | dict | Scenario, overrides: dict | None = None, *
         scenario = load(scenario, merged)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ScenarioWarning)
-        execution, problems = build(scenario)
+        execution, problems = build(scenario, cache)
     for w in caught:
         if not issubclass(w.category, ScenarioWarning):
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)

@@ -240,9 +240,39 @@ def _variable(scenario, components, ref: str, key: str, path, needle=None):
     return comp, var
 
 
-def build(scenario: Scenario) -> tuple[Execution, list[str]]:
+class SlaveCache:
+    """FMU instances kept across runs (a sweep worker): each (FMU file, component name) is extracted
+    and instantiated once, then fmi2Reset between runs. Free them with :meth:`close`."""
+
+    def __init__(self):
+        self._slaves: dict[tuple[str, str], object] = {}
+
+    def get(self, name: str, path: Path):
+        from .slaves import FMUSlave
+
+        key = (str(Path(path).resolve()), name)
+        slave = self._slaves.get(key)
+        if slave is None:
+            slave = FMUSlave(name, path)
+            slave.keep_open = True
+            self._slaves[key] = slave
+        else:
+            slave.reset()
+        return slave
+
+    def __len__(self):
+        return len(self._slaves)
+
+    def close(self):
+        for slave in self._slaves.values():
+            slave.free()
+        self._slaves.clear()
+
+
+def build(scenario: Scenario, cache: SlaveCache | None = None) -> tuple[Execution, list[str]]:
     """Check the scenario against its components and build the execution; returns it and the
-    warnings (unconnected inputs). Components are closed again when a check fails."""
+    warnings (unconnected inputs). Components are closed again when a check fails. With a `cache`,
+    FMU instances are reused (reset) instead of extracted and instantiated anew."""
     from . import controllers  # noqa: F401  (registers the controller blocks)
     from .blocks import BLOCKS, ReferenceSource
     from .profiles import ProfileError, make_profile
@@ -293,7 +323,7 @@ def build(scenario: Scenario) -> tuple[Execution, list[str]]:
             if "fmu" in spec:
                 fmu_file = _resolve_fmu(scenario, name, spec["fmu"])
                 try:
-                    components[name] = FMUSlave(name, fmu_file)
+                    components[name] = cache.get(name, fmu_file) if cache is not None else FMUSlave(name, fmu_file)
                 except Exception as exc:
                     raise _err(scenario, f"components.{name}.fmu", path + ["fmu"],
                                f"cannot load FMU {fmu_file}: {exc}") from exc

@@ -275,12 +275,23 @@ class FMUSlave(Component):
     # -- life cycle --
 
     def reset(self):
-        """fmi2Reset: back to the instantiated state, ready for a new initialization."""
+        """fmi2Reset: back to the instantiated state, ready for a new initialization (never a second
+        setupExperiment on an initialized FMU)."""
         if self._initialized:
+            self._fmu.fmi2Terminate(self._component)
             self._fmu.fmi2Reset(self._component)
             self._initialized = False
+        self.log_lines.clear()
+
+    keep_open = False  # True for slaves a sweep worker reuses across runs (see cosim.scenario.SlaveCache)
 
     def close(self):
+        if self.keep_open:  # reused for the next run: terminate and reset, do not free
+            self.reset()
+            return
+        self.free()
+
+    def free(self):
         if self._closed:
             return
         self._closed = True

@@ -74,33 +74,28 @@ static Contact contact(const ModelVariables *v, double cut_depth) {
     return c;
 }
 
-static fmi2Status invalid(ModelInstance *m, const char *name, double value, const char *expected) {
-    fw_log(m, fmi2Error, "invalid value %g for variable '%s': %s", value, name, expected);
-    return fmi2Error;
-}
-
 fmi2Status model_check_parameters(ModelInstance *m) {
     const ModelVariables *v = &m->v;
     /* the table already checks signs and ranges; repeated here where a value is physically invalid */
-    if (!(v->insulation_thickness > 0.0)) return invalid(m, "insulation_thickness", v->insulation_thickness, "must be > 0");
-    if (!(v->k_insulation > 0.0)) return invalid(m, "k_insulation", v->k_insulation, "must be > 0");
-    if (!(v->k_conductor > 0.0)) return invalid(m, "k_conductor", v->k_conductor, "must be > 0");
-    if (!(v->stiffness_scale > 0.0)) return invalid(m, "stiffness_scale", v->stiffness_scale, "must be > 0");
-    if (v->d_insulation < 0.0) return invalid(m, "d_insulation", v->d_insulation, "must be >= 0");
-    if (v->d_conductor < 0.0) return invalid(m, "d_conductor", v->d_conductor, "must be >= 0");
-    if (v->span < 0.0 || v->span > 0.2) return invalid(m, "span", v->span, "must lie in [0, 0.2] m");
-    if (v->gap < 0.0) return invalid(m, "gap", v->gap, "must be >= 0");
+    if (!(v->insulation_thickness > 0.0)) return fw_invalid(m, "insulation_thickness", v->insulation_thickness, "must be > 0");
+    if (!(v->k_insulation > 0.0)) return fw_invalid(m, "k_insulation", v->k_insulation, "must be > 0");
+    if (!(v->k_conductor > 0.0)) return fw_invalid(m, "k_conductor", v->k_conductor, "must be > 0");
+    if (!(v->stiffness_scale > 0.0)) return fw_invalid(m, "stiffness_scale", v->stiffness_scale, "must be > 0");
+    if (v->d_insulation < 0.0) return fw_invalid(m, "d_insulation", v->d_insulation, "must be >= 0");
+    if (v->d_conductor < 0.0) return fw_invalid(m, "d_conductor", v->d_conductor, "must be >= 0");
+    if (v->span < 0.0 || v->span > 0.2) return fw_invalid(m, "span", v->span, "must lie in [0, 0.2] m");
+    if (v->gap < 0.0) return fw_invalid(m, "gap", v->gap, "must be >= 0");
     if (!(v->unevenness_amplitude >= 0.0 && v->unevenness_amplitude < 1.0))
-        return invalid(m, "unevenness_amplitude", v->unevenness_amplitude, "must lie in [0, 1) so that the stiffness stays > 0");
-    if (!(v->unevenness_wavelength > 0.0)) return invalid(m, "unevenness_wavelength", v->unevenness_wavelength, "must be > 0");
-    if (v->cutting_resistance < 0.0) return invalid(m, "cutting_resistance", v->cutting_resistance, "must be >= 0");
-    if (!(v->c_cut > 0.0)) return invalid(m, "c_cut", v->c_cut, "must be > 0");
-    if (v->rotation_speed < 0.0) return invalid(m, "rotation_speed", v->rotation_speed, "must be >= 0");
-    if (v->pitch < 0.0) return invalid(m, "pitch", v->pitch, "must be >= 0");
+        return fw_invalid(m, "unevenness_amplitude", v->unevenness_amplitude, "must lie in [0, 1) so that the stiffness stays > 0");
+    if (!(v->unevenness_wavelength > 0.0)) return fw_invalid(m, "unevenness_wavelength", v->unevenness_wavelength, "must be > 0");
+    if (v->cutting_resistance < 0.0) return fw_invalid(m, "cutting_resistance", v->cutting_resistance, "must be >= 0");
+    if (!(v->c_cut > 0.0)) return fw_invalid(m, "c_cut", v->c_cut, "must be > 0");
+    if (v->rotation_speed < 0.0) return fw_invalid(m, "rotation_speed", v->rotation_speed, "must be >= 0");
+    if (v->pitch < 0.0) return fw_invalid(m, "pitch", v->pitch, "must be >= 0");
     if (!(v->steel_core_diameter < v->conductor_diameter))
-        return invalid(m, "steel_core_diameter", v->steel_core_diameter, "must be smaller than conductor_diameter");
+        return fw_invalid(m, "steel_core_diameter", v->steel_core_diameter, "must be smaller than conductor_diameter");
     if (!(v->steel_strand_diameter <= v->steel_core_diameter))
-        return invalid(m, "steel_strand_diameter", v->steel_strand_diameter, "must not exceed steel_core_diameter");
+        return fw_invalid(m, "steel_strand_diameter", v->steel_strand_diameter, "must not exceed steel_core_diameter");
     return fmi2OK;
 }
 

@@ -38,6 +38,11 @@ void fw_log(const ModelInstance *m, fmi2Status status, const char *fmt, ...) {
 
 double fw_smooth_sign(double x, double scale) { return tanh(x / scale); }
 
+fmi2Status fw_invalid(const ModelInstance *m, const char *name, double value, const char *expected) {
+    fw_log(m, fmi2Error, "invalid value %g for variable '%s': %s", value, name, expected);
+    return fmi2Error;
+}
+
 static double *real_at(ModelInstance *m, const VariableInfo *info) {
     return (double *)((char *)&m->v + info->offset);
 }
@@ -215,80 +220,109 @@ static void lu_solve(const double *a, const int *pivot, size_t n, double *b) {
     }
 }
 
-/* Alexander's three-stage SDIRK: L-stable, stiffly accurate, order 3 (Hairer & Wanner, IV.6).
- * Each stage solves z = x + h*sum(a_ij k_j) + h*gamma*f(z) by Newton with the finite-difference
- * Jacobian of the substep's start; the iteration matrix I - h*gamma*J is factorised once. */
-static int sdirk3_step(const ModelInstance *m, double t, double h, double *x) {
-    static const double g = 0.43586652150845899942;
-    const double b1 = -(6.0 * g * g - 16.0 * g + 1.0) / 4.0;
-    const double b2 = (6.0 * g * g - 20.0 * g + 5.0) / 4.0;
-    const double a[3][3] = {{g, 0.0, 0.0}, {(1.0 - g) / 2.0, g, 0.0}, {b1, b2, g}};
-    const double c[3] = {g, (1.0 + g) / 2.0, 1.0};
-    double jac[N_STATES_ALLOC * N_STATES_ALLOC], f0[N_STATES_ALLOC], f1[N_STATES_ALLOC], xp[N_STATES_ALLOC];
-    double k[3][N_STATES_ALLOC], z[N_STATES_ALLOC], base[N_STATES_ALLOC], residual[N_STATES_ALLOC];
+/* Newton iteration matrix I - h*gamma*J, LU-factorised; reused over the substeps of one macro step
+ * and refreshed when Newton fails to converge with it (or the substep changed). Work space only:
+ * rebuilt at the start of every doStep, so results never depend on earlier steps' matrices. */
+typedef struct {
+    double lu[N_STATES_ALLOC * N_STATES_ALLOC];
     int pivot[N_STATES_ALLOC];
-    size_t i, j, s;
-    const size_t n = N_STATES;
+    double h;    /* substep it was built for; 0 = none */
+    int fresh;   /* built at the current state */
+} IterationMatrix;
 
-    model_derivatives(m, t, x, f0);
+static int build_iteration_matrix(const ModelInstance *m, double t, double h, const double *x, const double *f0,
+                                  IterationMatrix *im) {
+    static const double g = 0.43586652150845899942;
+    double f1[N_STATES_ALLOC], xp[N_STATES_ALLOC];
+    size_t i, j;
+    const size_t n = N_STATES;
     for (j = 0; j < n; j++) {
         double dx = 1e-7 * fmax(fabs(x[j]), fw_state_nominals[j]);
         memcpy(xp, x, sizeof xp);
         xp[j] += dx;
         model_derivatives(m, t, xp, f1);
-        for (i = 0; i < n; i++) jac[i * n + j] = -h * g * (f1[i] - f0[i]) / dx;
+        for (i = 0; i < n; i++) im->lu[i * n + j] = -h * g * (f1[i] - f0[i]) / dx;
     }
-    for (i = 0; i < n; i++) jac[i * n + i] += 1.0;
-    if (!lu_factor(jac, pivot, n)) return 0;
+    for (i = 0; i < n; i++) im->lu[i * n + i] += 1.0;
+    im->h = h;
+    im->fresh = 1;
+    return lu_factor(im->lu, im->pivot, n);
+}
 
-    for (s = 0; s < 3; s++) {
-        int iter, converged = 0;
-        for (i = 0; i < n; i++) {
-            base[i] = x[i];
-            for (j = 0; j < s; j++) base[i] += h * a[s][j] * k[j][i];
-            z[i] = base[i] + h * g * (s == 0 ? f0[i] : k[s - 1][i]); /* predictor */
-        }
-        for (iter = 0; iter < NEWTON_MAX_ITER && !converged; iter++) {
-            model_derivatives(m, t + c[s] * h, z, k[s]);
-            for (i = 0; i < n; i++) residual[i] = base[i] + h * g * k[s][i] - z[i];
-            lu_solve(jac, pivot, n, residual);
-            converged = 1;
+/* Alexander's three-stage SDIRK: L-stable, stiffly accurate, order 3 (Hairer & Wanner, IV.6).
+ * Each stage solves z = x + h*sum(a_ij k_j) + h*gamma*f(z) by simplified Newton with the
+ * finite-difference iteration matrix (see IterationMatrix). */
+static int sdirk3_step(const ModelInstance *m, double t, double h, double *x, IterationMatrix *im) {
+    static const double g = 0.43586652150845899942;
+    const double b1 = -(6.0 * g * g - 16.0 * g + 1.0) / 4.0;
+    const double b2 = (6.0 * g * g - 20.0 * g + 5.0) / 4.0;
+    const double a[3][3] = {{g, 0.0, 0.0}, {(1.0 - g) / 2.0, g, 0.0}, {b1, b2, g}};
+    const double c[3] = {g, (1.0 + g) / 2.0, 1.0};
+    double f0[N_STATES_ALLOC], k[3][N_STATES_ALLOC], z[N_STATES_ALLOC], base[N_STATES_ALLOC];
+    double residual[N_STATES_ALLOC];
+    size_t i, j, s;
+    const size_t n = N_STATES;
+
+    model_derivatives(m, t, x, f0);
+    for (;;) {
+        int failed = 0;
+        if (im->h != h && !build_iteration_matrix(m, t, h, x, f0, im)) return 0;
+        for (s = 0; s < 3 && !failed; s++) {
+            int iter, converged = 0;
             for (i = 0; i < n; i++) {
-                z[i] += residual[i];
-                if (fabs(residual[i]) > 1e-10 * (fabs(z[i]) + fw_state_nominals[i])) converged = 0;
+                base[i] = x[i];
+                for (j = 0; j < s; j++) base[i] += h * a[s][j] * k[j][i];
+                z[i] = base[i] + h * g * (s == 0 ? f0[i] : k[s - 1][i]); /* predictor */
             }
+            for (iter = 0; iter < NEWTON_MAX_ITER && !converged; iter++) {
+                model_derivatives(m, t + c[s] * h, z, k[s]);
+                for (i = 0; i < n; i++) residual[i] = base[i] + h * g * k[s][i] - z[i];
+                lu_solve(im->lu, im->pivot, n, residual);
+                converged = 1;
+                for (i = 0; i < n; i++) {
+                    z[i] += residual[i];
+                    if (fabs(residual[i]) > 1e-10 * (fabs(z[i]) + fw_state_nominals[i])) converged = 0;
+                }
+            }
+            if (!converged || !all_finite(z)) failed = 1;
+            else model_derivatives(m, t + c[s] * h, z, k[s]);
         }
-        if (!converged || !all_finite(z)) return 0;
-        model_derivatives(m, t + c[s] * h, z, k[s]);
+        if (!failed) break;
+        if (im->fresh) return 0;  /* even a matrix of this state does not converge: halve the substep */
+        if (!build_iteration_matrix(m, t, h, x, f0, im)) return 0;
     }
+    im->fresh = 0;
     memcpy(x, z, n * sizeof(double)); /* stiffly accurate: the last stage is the solution */
     return 1;
 }
 
 /* One substep; a failed Newton iteration is retried as two half substeps. */
-static int substep(ModelInstance *m, double t, double h, double *x, int depth) {
+static int substep(ModelInstance *m, double t, double h, double *x, int depth, IterationMatrix *im) {
     double trial[N_STATES_ALLOC];
     int ok;
     memcpy(trial, x, sizeof trial);
-    ok = m->v.solver_method == SOLVER_RK4 ? rk4_step(m, t, h, trial) : sdirk3_step(m, t, h, trial);
+    ok = m->v.solver_method == SOLVER_RK4 ? rk4_step(m, t, h, trial) : sdirk3_step(m, t, h, trial, im);
     if (ok) {
         memcpy(x, trial, sizeof trial);
         return 1;
     }
     if (m->v.solver_method == SOLVER_RK4 || depth >= MAX_SUBSTEP_HALVINGS) return 0;
-    return substep(m, t, 0.5 * h, x, depth + 1) && substep(m, t + 0.5 * h, 0.5 * h, x, depth + 1);
+    return substep(m, t, 0.5 * h, x, depth + 1, im) && substep(m, t + 0.5 * h, 0.5 * h, x, depth + 1, im);
 }
 
 static fmi2Status integrate(ModelInstance *m, double t0, double h) {
     double x[N_STATES_ALLOC];
+    IterationMatrix im;
     long n_sub = (long)ceil(h / m->v.solver_step - 1e-9), k;
     double dt;
     if (n_sub < 1) n_sub = 1;
     dt = h / (double)n_sub;
+    im.h = 0.0; /* none yet: built at the first implicit substep of this step */
+    im.fresh = 0;
     for (k = 0; k < n_sub; k++) {
         double t = t0 + (double)k * dt;
         gather_states(m, x);
-        if (N_STATES > 0 && !substep(m, t, dt, x, 0)) {
+        if (N_STATES > 0 && !substep(m, t, dt, x, 0, &im)) {
             fw_log(m, fmi2Error, "integration failed at t = %.9g s (substep %g s, solver_method %d): "
                                  "non-finite state or no Newton convergence", t, dt, m->v.solver_method);
             return fmi2Error;

@@ -85,6 +85,10 @@ typedef struct {
 /* Log through the environment's callback; debug messages (fmi2OK) only when logging is on. */
 void fw_log(const ModelInstance *m, fmi2Status status, const char *fmt, ...);
 
+/* Log "invalid value <value> for variable '<name>': <expected>" and return fmi2Error: the message
+ * model_check_parameters gives for a physically invalid parameter. */
+fmi2Status fw_invalid(const ModelInstance *m, const char *name, double value, const char *expected);
+
 /* Smooth sign: tanh(x / scale); the regularisation every friction law of the models shares. */
 double fw_smooth_sign(double x, double scale);
 

@@ -1,0 +1,135 @@
+"""The baseline force controllers of the paper's Table 2 (cosim.baselines) on the paper's scenarios:
+no numerical failure, force tracking before and after the tenfold stiffness jump, online adaptation,
+seeded sensor noise."""
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cosim
+import cosim.baselines  # noqa: F401  (registers the baseline blocks)
+from cosim.blocks import BLOCKS
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+BASELINES = ["pid_force", "fuzzy_pid", "rbf_adaptive", "bspline_wavelet_adaptive", "log_sliding_mode"]
+SCENARIO_NAMES = ["constant_force_stiffness_jump", "sine_force_stiffness_jump", "ramp_force_stiffness_jump",
+                  "full_operation"]
+# what each baseline adapts online, recorded as a local: (column, value before adaptation)
+ADAPTED = {
+    "pid_force": ("integral_voltage", None),  # fixed gains; the integral is the learned bias
+    "fuzzy_pid": ("kp_adapted", "kp"),
+    "rbf_adaptive": ("weight_norm", 0.0),
+    "bspline_wavelet_adaptive": ("weight_norm", 0.0),
+    "log_sliding_mode": ("switching_gain", "gain_initial"),
+}
+TOLERANCE_N = 2.0  # mean abs(f − f_r) in the windows before and after the jump
+
+
+def scenario_text(scenario: str, block: str) -> str:
+    text = (SCENARIOS / f"{scenario}.toml").read_text()
+    assert 'block = "rls_impedance"' in text
+    text = text.replace('block = "rls_impedance"', f'block = "{block}"')
+    # the impedance-only options (estimate_surface) do not exist on the baselines; keep the depth stop
+    text, count = re.subn(r"parameters = \{ estimate_surface[^\n]*",
+                          "parameters = { insulation_thickness_measured = 3.3e-3 }", text)
+    assert count == (1 if scenario == "full_operation" else 0)
+    return text
+
+
+_CACHE = {}
+
+
+def result(scenario: str, block: str):
+    key = (scenario, block)
+    if key not in _CACHE:
+        _CACHE[key] = cosim.run(scenario_text(scenario, block), write_files=False)
+    return _CACHE[key]
+
+
+def window_error(frame, start, stop, reference=20.0):
+    t = frame.index.to_numpy()
+    m = (t >= start) & (t < stop)
+    return float(np.mean(np.abs(frame["cable.f"].to_numpy()[m] - reference)))
+
+
+@pytest.fixture(scope="module", autouse=True)
+def built(plant_fmus):
+    return plant_fmus
+
+
+def test_registered_with_documented_parameters():
+    for name in BASELINES:
+        block = BLOCKS[name]("controller")
+        own = [spec for spec in block.variables.values() if spec.causality == "parameter"]
+        for spec in own:
+            assert spec.unit and spec.description, (name, spec.name)
+
+
+@pytest.mark.parametrize("block", BASELINES)
+@pytest.mark.parametrize("scenario", SCENARIO_NAMES)
+def test_runs_without_failure(scenario, block):
+    res = result(scenario, block)  # raises RunFailed on a numerical failure
+    frame = res.frame
+    stop = 13.0 if scenario == "full_operation" else 4.0
+    assert frame.index[-1] == pytest.approx(stop)
+    by_design_nan = ["controller.surface_at_contact"]  # nan until first contact (ForceController)
+    values = frame.drop(columns=by_design_nan)
+    assert np.all(np.isfinite(values.to_numpy())), [c for c in values if not np.all(np.isfinite(values[c]))]
+    assert np.isfinite(frame["controller.surface_at_contact"].iloc[-1])
+    u = frame["controller.u"].to_numpy()
+    assert np.max(np.abs(u)) <= 12.0 + 1e-12
+    assert np.max(frame["cable.f"].to_numpy()) < 1e3  # no numerical blow-up
+
+
+@pytest.mark.parametrize("block", BASELINES)
+def test_constant_force_tracking_before_and_after_the_jump(block):
+    frame = result("constant_force_stiffness_jump", block).frame
+    assert window_error(frame, 1.5, 2.0) < TOLERANCE_N
+    assert window_error(frame, 3.5, 4.0) < TOLERANCE_N
+    # settled, not a limit cycle: the voltage is steady at the end
+    t = frame.index.to_numpy()
+    assert np.std(frame["controller.u"].to_numpy()[t >= 3.5]) < 0.05
+
+
+@pytest.mark.parametrize("block", BASELINES)
+def test_full_operation_cuts_through_and_retracts(block):
+    frame = result("full_operation", block).frame
+    last = frame.iloc[-1]
+    assert last["controller.phase"] == 3.0  # retracted at 8 s
+    assert (frame["controller.phase"] == 2.0).any()  # the depth stop held the feed
+    assert last["cable.residue"] < 50e-6  # cut through (CablePlant.residue_tolerance)
+    assert last["cable.conductor_damage"] <= 10e-6
+    assert last["cable.stripped_length"] > 0
+    assert abs(last["gear.x"]) < 1e-4  # back at the start
+
+
+@pytest.mark.parametrize("block", BASELINES)
+def test_adaptation_adapts(block):
+    frame = result("constant_force_stiffness_jump", block).frame
+    column, initial = ADAPTED[block]
+    values = frame[f"controller.{column}"].to_numpy()
+    if isinstance(initial, str):
+        initial = BLOCKS[block]("c").variables[initial].start
+    if initial is None:
+        initial = values[0]
+    assert np.max(np.abs(values - initial)) > 1e-3 * max(abs(initial), 1e-3)
+    if block in ("rbf_adaptive", "bspline_wavelet_adaptive"):
+        assert values[0] == 0.0 and values[-1] > 1e-3  # from zero weights, learned by the end
+
+
+@pytest.mark.parametrize("block", BASELINES)
+def test_sensor_noise_is_seeded(block):
+    text = scenario_text("constant_force_stiffness_jump", block)
+
+    def forces(seed):
+        res = cosim.run(text, {"simulation.stop": 1.0, "controller.sensor_noise": 0.5,
+                               "controller.noise_seed": seed}, write_files=False)
+        return res.frame["controller.f_measured"].to_numpy(), res.frame["cable.f"].to_numpy()
+
+    a, b, c = forces(3.0), forces(3.0), forces(4.0)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert not np.array_equal(a[0], c[0])
+    assert math.isfinite(float(np.sum(c[1])))

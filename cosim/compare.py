@@ -92,9 +92,11 @@ def _scenario_for(base, roles: dict[str, str], controller: str, cable: dict):
     spec["block"] = controller
     declared = BLOCKS[controller]("probe").variables
     params = {k: v for k, v in spec.get("parameters", {}).items() if k in declared}
+    spec["parameters"] = params
+    if cable is None:  # the nominal cable of the scenario itself
+        return load(data)
     if "insulation_thickness_measured" in params:
         params["insulation_thickness_measured"] = cable["insulation_thickness"] + cable["measurement_error"]
-    spec["parameters"] = params
     cable_params = data["components"][cable_name].setdefault("parameters", {})
     for key in ("insulation_thickness", "k_insulation", "k_conductor", "unevenness_amplitude", "seed"):
         cable_params[key] = cable[key]
@@ -102,7 +104,8 @@ def _scenario_for(base, roles: dict[str, str], controller: str, cable: dict):
 
 
 def compare(scenario_path, n: int = 20, seed: int = 0, controllers: list[str] | None = None, progress=None):
-    """Run every controller on n seeded cables; returns (runs, table, frames of trial 0, roles)."""
+    """Run every controller on n seeded cables; returns (runs, table, frames of each controller on the
+    scenario's own cable — for the figures, roles)."""
     from .runner import RunFailed, run
     from .scenario import load
 
@@ -110,7 +113,7 @@ def compare(scenario_path, n: int = 20, seed: int = 0, controllers: list[str] | 
     roles = roles_of_scenario(base)
     controllers = controllers or controller_names()
     cables = draw_cables(n, seed)
-    rows, first_frames = [], {}
+    rows, nominal_frames = [], {}
     total, done = n * len(controllers), 0
     for trial, cable in enumerate(cables):
         for controller in controllers:
@@ -125,13 +128,17 @@ def compare(scenario_path, n: int = 20, seed: int = 0, controllers: list[str] | 
             if status != "ok":
                 row["success"] = 0.0
             rows.append(row)
-            if trial == 0:
-                first_frames[controller] = result.frame
             done += 1
             if progress:
                 progress(done, total, controller, trial)
+    for controller in controllers:  # the figures show the scenario's own (nominal) cable
+        scenario = _scenario_for(base, roles, controller, None)
+        try:
+            nominal_frames[controller] = run(scenario, write_files=False).frame
+        except RunFailed as exc:
+            nominal_frames[controller] = exc.result.frame
     runs = pd.DataFrame(rows)
-    return runs, summarise(runs), first_frames, roles
+    return runs, summarise(runs), nominal_frames, roles
 
 
 def summarise(runs: pd.DataFrame) -> pd.DataFrame:

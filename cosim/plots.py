@@ -65,11 +65,11 @@ def plot_comparison(frames: dict, roles: dict[str, str], folder: Path, title: st
         curves[name] = force
         reference = reference if reference is not None else reference_k
     written = [_tracking_figure(curves, time, reference, folder / "comparison_force.png",
-                                title or "force tracking, every controller (trial 0)")]
+                                title or "force tracking, every controller (nominal cable)")]
     pair = {k: v for k, v in curves.items() if k in ("rls_impedance", "general_impedance")}
     if len(pair) == 2:
         written.append(_tracking_figure(pair, time, reference, folder / "rls_vs_general.png",
-                                        "RLS impedance against general impedance (trial 0)"))
+                                        "RLS impedance against general impedance (nominal cable)"))
     return written
 
 

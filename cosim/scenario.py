@@ -273,7 +273,7 @@ def build(scenario: Scenario, cache: SlaveCache | None = None) -> tuple[Executio
     """Check the scenario against its components and build the execution; returns it and the
     warnings (unconnected inputs). Components are closed again when a check fails. With a `cache`,
     FMU instances are reused (reset) instead of extracted and instantiated anew."""
-    from . import controllers  # noqa: F401  (registers the controller blocks)
+    from . import baselines, controllers  # noqa: F401  (registers the controller blocks)
     from .blocks import BLOCKS, ReferenceSource
     from .profiles import ProfileError, make_profile
     from .slaves import FMUSlave

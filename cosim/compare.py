@@ -81,7 +81,16 @@ def roles_of_scenario(scenario) -> dict[str, str]:
         execution.close()
 
 
-def _scenario_for(base, roles: dict[str, str], controller: str, cable: dict):
+def with_controller(scenario, controller: str):
+    """The scenario (path, text or Scenario) with `controller` as its controller block; parameters
+    the new block does not declare (e.g. an impedance controller's) are left out."""
+    from .scenario import Scenario, load
+
+    base = scenario if isinstance(scenario, Scenario) else load(scenario)
+    return _scenario_for(base, roles_of_scenario(base), controller, None)
+
+
+def _scenario_for(base, roles: dict[str, str], controller: str, cable: dict | None):
     """The scenario with `controller` as the controller block and the trial's cable."""
     from .blocks import BLOCKS
     from .scenario import load

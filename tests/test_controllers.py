@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import cosim
-from cosim.compare import compare, controller_names, format_table, wilson_interval
+from cosim.compare import compare, controller_names, format_table, wilson_interval, with_controller
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"
@@ -88,7 +88,7 @@ def test_full_operation_cuts_through_without_damaging_the_conductor():
 
 @pytest.mark.parametrize("controller", controller_names())
 def test_every_controller_runs_the_full_operation(controller):
-    result = cosim.run(with_block(SCENARIOS / "full_operation.toml", controller), write_files=False)
+    result = cosim.run(with_controller(SCENARIOS / "full_operation.toml", controller), write_files=False)
     plant = [c for c in result.frame.columns if c.split(".")[0] in ("motor", "gear", "cable")]
     assert result.ok and np.isfinite(result.frame[plant + ["controller.u"]].to_numpy()).all()
     assert result.frame.index[-1] == 13.0

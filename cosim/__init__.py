@@ -8,5 +8,6 @@ __version__ = "0.1.0"
 
 from .runner import RunFailed, run  # noqa: E402
 from .scenario import ScenarioError  # noqa: E402
+from . import sweep  # noqa: E402  (callable: cosim.sweep(spec, executor=...))
 
-__all__ = ["run", "RunFailed", "ScenarioError"]
+__all__ = ["run", "sweep", "RunFailed", "ScenarioError"]

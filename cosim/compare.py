@@ -157,13 +157,17 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     reference = runs[runs.controller == REFERENCE_CONTROLLER].set_index("trial")
     for controller, group in runs.groupby("controller", sort=False):
         n = len(group)
-        successes = int(np.nansum(group.get("success", pd.Series(np.nan, index=group.index)).fillna(0)))
-        lo, hi = wilson_interval(successes, n)
+        success = group.get("success", pd.Series(np.nan, index=group.index))
+        if success.notna().any():  # a cutting scenario: success is defined
+            successes = int(success.fillna(0).sum())
+            lo, hi = wilson_interval(successes, n)
+        else:  # pure force tracking: no stripping, no accuracy
+            successes, lo, hi = math.nan, math.nan, math.nan
         row = {
             "controller": controller,
             "attempts": n,
             "failed_runs": int((group.status != "ok").sum()),
-            "accuracy_pct": 100.0 * successes / n if n else math.nan,
+            "accuracy_pct": 100.0 * successes / n if n and not math.isnan(successes) else math.nan,
             "accuracy_ci95_low_pct": 100 * lo,
             "accuracy_ci95_high_pct": 100 * hi,
             "efficiency_m_per_min": float(group.get("efficiency_m_per_min", pd.Series(dtype=float)).mean()),
@@ -190,8 +194,10 @@ def format_table(table: pd.DataFrame) -> str:
              "|---|---|---|---|---|---|---|"]
     for _, r in table.iterrows():
         p = "—" if math.isnan(r.wilcoxon_p_rmse_vs_rls) else f"{r.wilcoxon_p_rmse_vs_rls:.3g}"
-        lines.append(f"| {r.controller} | {r.accuracy_pct:.1f} ({r.accuracy_ci95_low_pct:.1f}–"
-                     f"{r.accuracy_ci95_high_pct:.1f}) | {r.efficiency_m_per_min:.3f} | {r.stability_score:.2f} | "
+        accuracy = "—" if math.isnan(r.accuracy_pct) else (
+            f"{r.accuracy_pct:.1f} ({r.accuracy_ci95_low_pct:.1f}–{r.accuracy_ci95_high_pct:.1f})")
+        efficiency = "—" if not r.efficiency_m_per_min > 0 else f"{r.efficiency_m_per_min:.3f}"
+        lines.append(f"| {r.controller} | {accuracy} | {efficiency} | {r.stability_score:.2f} | "
                      f"{r.force_rmse_N:.2f} | {p} | {r.failed_runs} |")
     return "\n".join(lines)
 

@@ -69,7 +69,8 @@ class ForceController(PythonBlock):
                   min=0.0),
         parameter("approach_speed", 2e-3, "m/s", "blade speed limit before contact (a full-speed impact "
                   "overshoots by up to ~280 N, DESIGN.md)", min=0.0),
-        parameter("contact_force", 2.0, "N", "measured force that counts as first contact", min=0.0),
+        parameter("contact_force", 0.5, "N", "measured force that counts as first contact: low, since the "
+                  "surface located there (x − f/k_env_initial) is off by f/k_insulation − f/k_env_initial", min=0.0),
         parameter("kp_position", 1e5, "V/m", "inner position loop: proportional gain (DESIGN.md prototype)"),
         parameter("ki_position", 1e6, "V/(m.s)", "inner position loop: integral gain (DESIGN.md prototype)"),
         parameter("kd_position", 0.0, "V.s/m", "inner position loop: derivative gain"),
@@ -81,7 +82,9 @@ class ForceController(PythonBlock):
                   "also locates the surface at first contact", min=0.0),
         parameter("insulation_thickness_measured", 0.0, "m", "insulation thickness from the stripper's diameter "
                   "measurement ((outer − conductor diameter)/2); 0 = unknown, no depth stop", min=0.0),
-        parameter("stop_margin", 20e-6, "m", "the feed holds this far short of the measured thickness", min=0.0),
+        parameter("stop_margin", 15e-6, "m", "the feed holds this far short of the measured thickness; with "
+                  "the blade's elastic indentation (~10 um at 80 N) on top, the residue lands near the middle of "
+                  "the 0-50 um the rotary strip tolerates", min=0.0),
         input_("f", "N", "measured contact force"),
         input_("x", "m", "measured blade position"),
         input_("f_ref", "N", "reference force f_r"),

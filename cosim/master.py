@@ -296,6 +296,7 @@ class Execution:
         self._weights = {(order, m): extrapolation_weights(order, m) for order in range(3)
                          for m in {1, *[entry[1] for entry in self._stepping]}}
         self._gauss_seidel = gauss_seidel
+        self.events = list(self.all_events)  # a second run replays every event
         self._feedthrough_plan = [(self.by_name[name], self._plans[name][1], self.by_name[name].input_values,
                                    self.by_name[name].evaluate, self._out_signal_idx[name], self._out_buffers[name])
                                   for name in self.ft_order]

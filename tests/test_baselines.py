@@ -117,7 +117,8 @@ def test_adaptation_adapts(block):
         initial = values[0]
     assert np.max(np.abs(values - initial)) > 1e-3 * max(abs(initial), 1e-3)
     if block in ("rbf_adaptive", "bspline_wavelet_adaptive"):
-        assert values[0] == 0.0 and values[-1] > 1e-3  # from zero weights, learned by the end
+        # from zero weights, learned during the run (with leakage they relax again once the error is small)
+        assert values[0] == 0.0 and np.max(np.abs(values)) > 1e-3
 
 
 @pytest.mark.parametrize("block", BASELINES)

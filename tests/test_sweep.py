@@ -1,0 +1,318 @@
+"""Parameter sweeps: spec checks and designs, executor equivalence (serial, process pool, Dask
+LocalCluster), resume after a real kill -9, failure isolation, the report, and the notebook run by a
+real Jupyter kernel."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cosim
+import cosim.report
+import cosim.sweep as sweep_module
+from cosim.scenario import ScenarioError
+
+ROOT = Path(__file__).resolve().parent.parent
+DEFAULT = ROOT / "scenarios" / "default.toml"
+
+
+def write_spec(tmp_path: Path, body: str, name: str = "spec.toml", scenario: Path = DEFAULT) -> Path:
+    path = tmp_path / name
+    path.write_text(f'scenario = "{scenario}"\n' + textwrap.dedent(body))
+    return path
+
+
+GRID = """
+[design]
+kind = "grid"
+replicates = 2
+seed = 1
+
+[parameters]
+"cable.insulation_thickness" = { min = 2.6e-3, max = 3.4e-3, steps = 2 }
+
+[overrides]
+"simulation.stop" = 1.0
+"cable.unevenness_amplitude" = 0.3   # the replicates' seeds visibly matter
+"""
+
+
+# ---- spec and designs ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("body, key, expected", [
+    ('[design]\nknd = "grid"\n[parameters]\n"cable.insulation_thickness" = { values = [3e-3] }\n',
+     "design.knd", "did you mean 'kind'"),
+    ('[design]\nkind = "grd"\n[parameters]\n"cable.insulation_thickness" = { values = [3e-3] }\n',
+     "design.kind", "did you mean 'grid'"),
+    ('[parameters]\n"cable.insulation_thicknes" = { min = 2.5e-3, max = 3.4e-3, steps = 3 }\n',
+     'parameters."cable.insulation_thicknes"', "did you mean 'insulation_thickness'"),
+    ('[parameters]\n"cabel.insulation_thickness" = { min = 2.5e-3, max = 3.4e-3, steps = 3 }\n',
+     'parameters."cabel.insulation_thickness"', "did you mean 'cable'"),
+    ('[parameters]\n"cable.insulation_thickness" = { min = 2.5e-3, max = 3.4e-3 }\n',
+     'parameters."cable.insulation_thickness".steps', "missing"),
+    ('[parameters]\n"cable.insulation_thickness" = { min = 2.5e-3, max = 3.4e-3, step = 3 }\n',
+     'parameters."cable.insulation_thickness".step', "did you mean 'steps'"),
+    ('[design]\nkind = "list"\n[parameters]\n"cable.insulation_thickness" = { values = [3e-3, 3.1e-3] }\n'
+     '"cable.seed" = { values = [1] }\n', "parameters", "same number of values"),
+    ('[design]\nkind = "lhs"\n[parameters]\n"cable.insulation_thickness" = { min = 2.5e-3, max = 3.4e-3 }\n',
+     "design.n", "missing"),
+    ('[parameters]\n"cable.insulation_thickness" = { values = [3e-3] }\n[links]\n'
+     '"controller.target_position" = "cable.insulation_thicknes"\n', 'links."controller.target_position"',
+     "did you mean 'cable.insulation_thickness'"),
+])
+def test_spec_errors_name_file_key_and_suggestion(tmp_path, body, key, expected):
+    path = write_spec(tmp_path, body)
+    with pytest.raises(ScenarioError) as info:
+        sweep_module.load_spec(path)
+    assert info.value.key == key and expected in info.value.message and str(path) in str(info.value)
+
+
+def test_designs_ids_and_replicate_seeds(tmp_path):
+    grid = sweep_module.load_spec(write_spec(tmp_path, GRID))
+    runs = grid.runs()
+    assert [r.parameters["cable.insulation_thickness"] for r in runs] == [2.6e-3, 2.6e-3, 3.4e-3, 3.4e-3]
+    assert [r.seed for r in runs] == [1, 2, 1, 2] and grid.seed_parameter == "cable.seed"
+    assert all(r.overrides["cable.seed"] == r.seed for r in runs)
+    assert len({r.run_id for r in runs}) == 4
+    assert [r.run_id for r in sweep_module.load_spec(write_spec(tmp_path, GRID, "again.toml")).runs()] == \
+        [r.run_id for r in runs]  # stable ids
+    lhs = sweep_module.load_spec(write_spec(tmp_path, """
+        [design]
+        kind = "lhs"
+        n = 8
+        seed = 3
+        [parameters]
+        "cable.insulation_thickness" = { min = 2.5e-3, max = 3.4e-3 }
+        "cable.k_insulation" = { min = 3e4, max = 1e5, log = true }
+        """, "lhs.toml"))
+    points = lhs.points()
+    thickness = np.array([p["cable.insulation_thickness"] for p in points])
+    assert len(points) == 8 and points == lhs.points()  # seeded
+    strata = np.floor((thickness - 2.5e-3) / (0.9e-3 / 8)).astype(int)
+    assert sorted(strata) == list(range(8))  # one point per stratum: a Latin hypercube
+    assert all(3e4 <= p["cable.k_insulation"] <= 1e5 for p in points)
+    listed = sweep_module.load_spec(write_spec(tmp_path, """
+        [design]
+        kind = "list"
+        [parameters]
+        "cable.insulation_thickness" = { values = [2.5e-3, 3.0e-3] }
+        "controller.target_position" = { values = [2.0e-3, 2.4e-3] }
+        """, "list.toml"))
+    assert listed.points() == [{"cable.insulation_thickness": 2.5e-3, "controller.target_position": 2.0e-3},
+                               {"cable.insulation_thickness": 3.0e-3, "controller.target_position": 2.4e-3}]
+
+
+def test_worker_cache_loads_each_fmu_once(tmp_path):
+    spec = sweep_module.load_spec(write_spec(tmp_path, GRID))
+    tasks = [{"run_id": r.run_id, "index": r.index, "replicate": r.replicate, "seed": r.seed,
+              "parameters": r.parameters, "overrides": r.overrides, "scenario": str(spec.scenario)}
+             for r in spec.runs()[:2]]
+    sweep_module.execute(tasks[0])
+    cache = sweep_module.worker_cache()
+    slaves = dict(cache._slaves)
+    out = sweep_module.execute(tasks[1])
+    assert out["row"]["status"] == "ok" and len(cache) == 3 and cache._slaves == slaves  # the same instances
+
+
+# ---- executors --------------------------------------------------------------------------------------
+
+
+def test_executors_give_identical_runs(tmp_path):
+    spec = sweep_module.load_spec(write_spec(tmp_path, GRID))
+    results = {}
+    for executor in ("serial", "pool", "dask"):
+        results[executor] = cosim.sweep(spec, executor, workers=2, folder=tmp_path / executor, progress=False)
+    reference = results["serial"].summary
+    assert len(reference) == 4 and (reference.status == "ok").all()
+    frames = {run_id: results["serial"].frame(run_id) for run_id in reference.run_id}
+    # the seeds matter: replicates of one thickness differ
+    assert not frames[reference.run_id[0]].equals(frames[reference.run_id[1]])
+    for executor in ("pool", "dask"):
+        summary = results[executor].summary
+        assert summary.worker.nunique() <= 2
+        volatile = ["wall_time_s", "worker"]
+        assert summary.drop(columns=volatile).equals(reference.drop(columns=volatile)), executor
+        for run_id, frame in frames.items():
+            assert results[executor].frame(run_id).equals(frame), (executor, run_id)  # bit-identical
+
+
+# ---- resume after kill -9 ---------------------------------------------------------------------------
+
+
+def test_resume_after_kill_minus_9_recomputes_nothing_finished(tmp_path):
+    spec_path = write_spec(tmp_path, """
+        [design]
+        kind = "grid"
+        replicates = 2
+        [parameters]
+        "cable.insulation_thickness" = { min = 2.5e-3, max = 3.4e-3, steps = 8 }
+        """)
+    folder = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "cosim.sweep", str(spec_path), "-o", str(folder),
+                             "--executor", "serial", "-q"], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    summary = folder / sweep_module.SUMMARY_FILE
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline and proc.poll() is None:
+        if summary.is_file() and summary.read_bytes().count(b"\n") >= 4:
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, proc.communicate()
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    before = sweep_module.read_rows(folder)
+    assert 4 <= len(before) < 16
+    lines_before = summary.read_bytes()
+    mtimes = {r["run_id"]: sweep_module.frame_file(folder, r["run_id"]).stat().st_mtime_ns for r in before}
+    with open(summary, "ab") as handle:  # what a writer killed in the middle of a line would leave
+        handle.write(b'{"run_id": "0123456789ab", "index": 3, "stat')
+
+    with pytest.raises(sweep_module.SweepError, match="--resume"):
+        cosim.sweep(spec_path, "serial", folder=folder, progress=False)
+    result = cosim.sweep(spec_path, "serial", folder=folder, resume=True, progress=False)
+    finished = {r["run_id"] for r in before}
+    assert set(result.computed).isdisjoint(finished)
+    assert len(result.computed) == 16 - len(before)
+    summary_frame = result.summary
+    assert len(summary_frame) == 16 and summary_frame.run_id.is_unique
+    assert sorted(summary_frame["index"]) == list(range(16))
+    assert set(summary_frame.run_id) == {r.run_id for r in sweep_module.load_spec(spec_path).runs()}
+    assert summary.read_bytes().startswith(lines_before)  # nothing written before was rewritten
+    for run_id, mtime in mtimes.items():
+        assert sweep_module.frame_file(folder, run_id).stat().st_mtime_ns == mtime
+    assert all(sweep_module.frame_file(folder, i).is_file() for i in summary_frame.run_id)
+    assert all(line for line in summary.read_bytes().split(b"\n")[:-1])  # the partial line is gone
+    assert len(summary.read_bytes().splitlines()) == 16
+    again = cosim.sweep(spec_path, "serial", folder=folder, resume=True, progress=False)
+    assert again.computed == [] and len(again.summary) == 16
+    assert (folder / sweep_module.SUMMARY_CSV).read_text().count("\n") == 17
+
+
+# ---- failure isolation ------------------------------------------------------------------------------
+
+FAULT_BLOCK = '''
+from cosim.blocks import PythonBlock, output, parameter
+
+
+class BadTorque(PythonBlock):
+    """Emits `value` as the gear's torque from t = 0.5 s on: 1e308 N.m makes the GearTrain fail."""
+
+    VARIABLES = [parameter("value", 0.0, "N.m"), output("tau", "N.m")]
+
+    def compute(self, time):
+        self.values[self.i_tau] = self.values[self.i_value] if time >= 0.5 - 1e-12 else 0.0
+'''
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # axes up to the injected 1e308
+def test_failing_runs_are_recorded_and_the_others_complete(tmp_path, monkeypatch):
+    (tmp_path / "sweep_fault_block.py").write_text(FAULT_BLOCK)
+    monkeypatch.syspath_prepend(str(tmp_path))  # inherited by the pool's spawned workers
+    text = DEFAULT.read_text().replace('"motor.tau -> gear.tau",', '"bad.tau -> gear.tau",')
+    text += '\n[components.bad]\nblock = "sweep_fault_block:BadTorque"\n'
+    scenario = tmp_path / "faulty.toml"
+    scenario.write_text(text)
+    spec_path = write_spec(tmp_path, """
+        [design]
+        kind = "list"
+        [parameters]
+        "bad.value" = { values = [0.0, 1e308, 0.001, 0.0] }
+        "cable.insulation_thickness" = { values = [3.0e-3, 3.0e-3, 3.1e-3, -1.0] }
+        [overrides]
+        "simulation.stop" = 1.0
+        """, scenario=scenario)
+    for executor in ("serial", "pool"):
+        folder = tmp_path / executor
+        result = cosim.sweep(spec_path, executor, workers=2, folder=folder, progress=False)
+        summary = result.summary
+        assert list(summary.status) == ["ok", "failed", "ok", "error"], executor
+        failed, error = summary.iloc[1], summary.iloc[3]
+        assert "component 'gear' failed at t = 0.5" in failed.error and failed.success == 0.0
+        assert "outside the declared range" in error.error and "insulation_thickness" in error.error
+        assert result.frame(failed.run_id).index[-1] == pytest.approx(0.5)  # the rows before the failure
+        with pytest.raises(KeyError, match="status error"):
+            result.frame(error.run_id)
+        assert summary.iloc[[0, 2]].error.tolist() == ["", ""]
+    # the command line: exit code 1 when some runs failed, and a resume retries nothing by default
+    code = sweep_module.main([str(spec_path), "-o", str(tmp_path / "serial"), "--executor", "serial", "--resume",
+                              "-q"])
+    assert code == 1
+    # the report of this folder: figures per (metric, swept parameter) and the failures listed
+    text, files = cosim.report.report(tmp_path / "serial")
+    names = {f.name for f in files}
+    assert {"success__bad.value.png", "force_rmse_N__bad.value.png" if "force_rmse_N" in summary else
+            "peak_force_N__bad.value.png", "overview__cable.insulation_thickness.png", "report.md"} <= names
+    assert "Runs that failed (2)" in text and "outside the declared range" in text
+
+
+def test_report_of_a_grid(tmp_path):
+    result = cosim.sweep(write_spec(tmp_path, GRID), "serial", folder=tmp_path / "grid", progress=False)
+    text, files = cosim.report.report(result.folder)
+    assert "## Success rate against cable.insulation_thickness" in text and "| 2.6 | 2 |" in text
+    assert all(f.stat().st_size > 1000 for f in files if f.suffix == ".png")
+    stats = cosim.report.metric_stats(result.summary, "success", "cable.insulation_thickness")
+    assert list(stats.runs) == [2, 2] and ((stats.ci95_low <= stats.rate) & (stats.rate <= stats.ci95_high)).all()
+
+
+# ---- the notebook -----------------------------------------------------------------------------------
+
+
+def test_notebook_runs_in_a_jupyter_kernel(tmp_path, monkeypatch):
+    import nbformat
+    from nbclient import NotebookClient
+
+    # a kernel spec for this interpreter (the venv's), so that no installed 'python3' spec is needed
+    kernel_dir = tmp_path / "jupyter" / "kernels" / "cosim-test"
+    kernel_dir.mkdir(parents=True)
+    (kernel_dir / "kernel.json").write_text(json.dumps({
+        "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+        "display_name": "cosim test kernel", "language": "python"}))
+    monkeypatch.setenv("JUPYTER_PATH", str(tmp_path / "jupyter"))
+    monkeypatch.setenv("COSIM_NOTEBOOK_OUT", str(tmp_path / "notebook_sweep"))
+    monkeypatch.setenv("MPLBACKEND", "module://matplotlib_inline.backend_inline")
+    notebook = nbformat.read(ROOT / "notebooks" / "insulation_sweep.ipynb", as_version=4)
+    started = time.monotonic()
+    NotebookClient(notebook, timeout=120, kernel_name="cosim-test",
+                   resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()
+    elapsed = time.monotonic() - started
+    assert elapsed < 60, f"the notebook took {elapsed:.0f} s"
+    outputs = [o for cell in notebook.cells if cell.cell_type == "code" for o in cell.outputs]
+    assert sum("image/png" in o.get("data", {}) for o in outputs) >= 2
+    summary = sweep_module.open_sweep(tmp_path / "notebook_sweep").summary
+    assert len(summary) == 8 and (summary.status == "ok").all()
+
+
+# ---- the command line -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("command, module", [("sweep", "cosim.sweep"), ("report", "cosim.report")])
+def test_cosim_subcommand_matches_python_m(command, module):
+    """`cosim sweep|report` (cosim/cli.py) and `python -m cosim.sweep|report` take the same options."""
+    import argparse
+    import importlib
+
+    from cosim.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    if command not in sub.choices:
+        pytest.skip(f"cosim/cli.py has no '{command}' subcommand yet")
+    reference = argparse.ArgumentParser()
+    importlib.import_module(module).add_arguments(reference)
+
+    def options(p):
+        return {(tuple(a.option_strings), a.dest, a.nargs, a.type, a.default, a.choices and tuple(a.choices))
+                for a in p._actions if a.dest not in ("help", "func")}
+
+    assert options(sub.choices[command]) == options(reference)

@@ -14,8 +14,8 @@ Rows:
   recording (timers around each call in a separate instrumented run; the split is applied to the
   uninstrumented time);
 - one FMU (GearTrain) stepped by our slave against a native C loop over the same binary;
-- sweep throughput with 1 and 2 local workers and a Dask LocalCluster (when cosim.sweep exists);
-- peak memory of a 13 s run recording every variable.
+- sweep throughput with 1 and 2 local workers and a Dask LocalCluster, and the scaling;
+- peak memory of a 13 s run recording every variable and of a 1000-run sweep summary.
 """
 
 from __future__ import annotations
@@ -78,7 +78,10 @@ def ours_open_loop(record: str) -> float:
 
 def libcosim_open_loop(paths) -> float:
     from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.WARNING)  # its debug lines would be timed too
 
     execution = CosimExecution.from_step_size(step_size=int(round(STEP * 1e9)))
     index, refs = {}, {}
@@ -213,12 +216,35 @@ def peak_memory_mib(code: str) -> float:
 
 # ---- sweeps ----------------------------------------------------------------------------------------
 
-def sweep_throughput() -> dict | None:
-    try:
-        from cosim import sweep as sweep_module
-    except ImportError:
-        return None
-    return sweep_module.benchmark_throughput() if hasattr(sweep_module, "benchmark_throughput") else None
+SWEEP_RUNS = int(os.environ.get("BENCH_SWEEP_RUNS", "120"))
+
+
+def sweep_spec(n: int, stop: float = 2.0) -> dict:
+    """n runs of the default scenario (a position feed, 2 s) over the insulation thickness."""
+    return {"scenario": str(ROOT / "scenarios" / "default.toml"),
+            "design": {"kind": "random", "n": n, "seed": 1},
+            "parameters": {"cable.insulation_thickness": {"min": 2.5e-3, "max": 3.4e-3}},
+            "overrides": {"simulation.stop": stop}}
+
+
+def sweep_throughput() -> dict:
+    """Runs per minute of one sweep per executor, wall time including worker start-up."""
+    from cosim.sweep import sweep
+
+    executors = {"serial (in-process)": ("serial", None), "process pool, 1 worker": ("pool", 1),
+                 "process pool, 2 workers": ("pool", 2), "Dask LocalCluster, 2 workers": ("dask", 2)}
+    rates = {}
+    for label, (kind, workers) in executors.items():
+        with tempfile.TemporaryDirectory() as tmp:
+            started = time.perf_counter()
+            result = sweep(sweep_spec(SWEEP_RUNS), executor=kind, workers=workers, folder=Path(tmp) / "s",
+                           progress=False)
+            elapsed = time.perf_counter() - started
+            assert (result.summary.status == "ok").all()
+        rates[label] = 60.0 * SWEEP_RUNS / elapsed
+    one, two = rates["process pool, 1 worker"], rates["process pool, 2 workers"]
+    return {"runs": SWEEP_RUNS, "runs_per_minute": rates, "scaling_2_workers": two / one,
+            "dask_vs_pool_slowdown_pct": 100.0 * (1.0 - rates["Dask LocalCluster, 2 workers"] / two)}
 
 
 def main() -> int:
@@ -266,9 +292,16 @@ def main() -> int:
             "r = cosim.run('scenarios/full_operation.toml', {'record.variables': ['*']}, write_files=False)\n"
             "print(r.frame.shape)"),
     }
-    sweeps = sweep_throughput()
-    if sweeps:
-        results["sweep"] = sweeps
+    print("sweeps...", file=sys.stderr)
+    results["sweep"] = sweep_throughput()
+    results["memory_mib"]["1000-run sweep summary (runs of 0.05 s, pool of 2)"] = peak_memory_mib(
+        "import sys, tempfile\n"
+        f"sys.path.insert(0, {str(ROOT / 'benchmarks')!r})\n"
+        "from bench import sweep_spec\n"
+        "from cosim.sweep import sweep\n"
+        "with tempfile.TemporaryDirectory() as tmp:\n"
+        "    s = sweep(sweep_spec(1000, stop=0.05), executor='pool', workers=2, folder=tmp, progress=False).summary\n"
+        "    print(s.shape)")
     (ROOT / "benchmarks" / "results.json").write_text(json.dumps(results, indent=2))
     (ROOT / "benchmarks" / "RESULTS.md").write_text(render(results))
     print((ROOT / "benchmarks" / "RESULTS.md").read_text())
@@ -322,12 +355,13 @@ def render(r: dict) -> str:
     for name, value in r["memory_mib"].items():
         lines.append(f"| {name} | {value:.0f} |")
     if "sweep" in r:
-        lines += ["", "## Sweep throughput", "", "| executor | runs per minute |", "|---|---|"]
-        for name, value in r["sweep"].get("runs_per_minute", {}).items():
+        sw = r["sweep"]
+        lines += ["", f"## Sweep throughput ({sw['runs']} runs of the default scenario, 2 s each; wall time "
+                  "includes starting the workers)", "", "| executor | runs per minute |", "|---|---|"]
+        for name, value in sw["runs_per_minute"].items():
             lines.append(f"| {name} | {value:.1f} |")
-        for key, value in r["sweep"].items():
-            if key != "runs_per_minute":
-                lines.append(f"\n{key}: {value}")
+        lines += ["", f"Scaling 1 → 2 workers: **{sw['scaling_2_workers']:.2f}×** (target ≥ 1.8×); Dask against "
+                  f"the process pool: **{sw['dask_vs_pool_slowdown_pct']:.1f} % slower** (target ≤ 15 %)."]
     return "\n".join(lines) + "\n"
 
 

@@ -1,3 +1,4 @@
+#define _POSIX_C_SOURCE 199309L /* clock_gettime under -std=c99 */
 /* The lower bound for one FMU: a plain C loop over the FMU's own binary (dlopen), setting the inputs,
  * stepping and reading the outputs every macro step, as a master must. Compiled by bench.py.
  * usage: native_loop BINARY.so GUID STEPS STEP_SIZE VR_IN1 VALUE1 [VR_IN2 VALUE2] -- VR_OUT...   */

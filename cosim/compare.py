@@ -197,7 +197,9 @@ def format_table(table: pd.DataFrame) -> str:
         accuracy = "—" if math.isnan(r.accuracy_pct) else (
             f"{r.accuracy_pct:.1f} ({r.accuracy_ci95_low_pct:.1f}–{r.accuracy_ci95_high_pct:.1f})")
         efficiency = "—" if not r.efficiency_m_per_min > 0 else f"{r.efficiency_m_per_min:.3f}"
-        lines.append(f"| {r.controller} | {accuracy} | {efficiency} | {r.stability_score:.2f} | "
+        # no score: the force never came within 5 % of its reference, so there is no ripple to rate
+        stability = "—" if math.isnan(r.stability_score) else f"{r.stability_score:.2f}"
+        lines.append(f"| {r.controller} | {accuracy} | {efficiency} | {stability} | "
                      f"{r.force_rmse_N:.2f} | {p} | {r.failed_runs} |")
     return "\n".join(lines)
 

@@ -82,9 +82,8 @@ class ForceController(PythonBlock):
                   "also locates the surface at first contact", min=0.0),
         parameter("insulation_thickness_measured", 0.0, "m", "insulation thickness from the stripper's diameter "
                   "measurement ((outer − conductor diameter)/2); 0 = unknown, no depth stop", min=0.0),
-        parameter("stop_margin", 15e-6, "m", "the feed holds this far short of the measured thickness; with "
-                  "the blade's elastic indentation (~10 um at 80 N) on top, the residue lands near the middle of "
-                  "the 0-50 um the rotary strip tolerates", min=0.0),
+        parameter("stop_margin", 25e-6, "m", "the feed holds this far short of the measured thickness: half "
+                  "the 50 um residue the rotary strip tolerates", min=0.0),
         input_("f", "N", "measured contact force"),
         input_("x", "m", "measured blade position"),
         input_("f_ref", "N", "reference force f_r"),

@@ -297,6 +297,8 @@ class Execution:
                          for m in {1, *[entry[1] for entry in self._stepping]}}
         self._gauss_seidel = gauss_seidel
         self.events = list(self.all_events)  # a second run replays every event
+        self._jacobi_readers = [entry for entry in self._stepping if entry[0].name not in self.ft_order]
+        self._recorders = [c.record for c in self.components if any(col.startswith(c.name + ".") for col in self.columns)]
         self._feedthrough_plan = [(self.by_name[name], self._plans[name][1], self.by_name[name].input_values,
                                    self.by_name[name].evaluate, self._out_signal_idx[name], self._out_buffers[name])
                                   for name in self.ft_order]
@@ -318,20 +320,23 @@ class Execution:
         # 2. record the values at t_k
         if k % self.settings.decimation == 0:
             self._record_row(k)
-        # 3. history: the rows rotate so that row k % 3 holds y_k
-        rows = self._history_rows
-        y_k = rows[k % 3]
-        np.copyto(y_k, self.outputs)
-        order = min(self.settings.extrapolation, k)  # fewer past values at the start: lower order
-        # 4. step the components
+        # 3. history: the rows rotate so that row k % 3 holds y_k (only needed to extrapolate)
         outputs, extrapolated = self.outputs, self.extrapolated
-        take_current, take_extrapolated, put = outputs.take, extrapolated.take, outputs.put
+        order = min(self.settings.extrapolation, k)  # fewer past values at the start: lower order
+        if self.settings.extrapolation:
+            rows = self._history_rows
+            y_k = rows[k % 3]
+            np.copyto(y_k, outputs)
+        # 4. step the components; a hold (order 0) takes the inputs straight from the outputs at t_k,
+        # which no component has overwritten yet when its inputs are taken
+        take_current, put = outputs.take, outputs.put
+        take_stale = extrapolated.take if order else take_current
         last_m = 0
         for (comp, m, src_fresh, src_stale, in_fresh, in_stale, n_fresh, src, inputs,
              do_step, read_outputs, publish) in self._stepping:
             if k % m:
                 continue
-            if m != last_m:  # the mean of the extrapolation over this component's step of m*H
+            if order and m != last_m:  # the mean of the extrapolation over this component's step of m*H
                 w0, w1, w2 = self._weights[(order, m)]
                 np.multiply(y_k, w0, out=extrapolated)
                 if w1:
@@ -344,15 +349,15 @@ class Execution:
                 last_m = m
             if n_fresh:
                 take_current(src_fresh, out=in_fresh)
-                take_extrapolated(src_stale, out=in_stale)
+                take_stale(src_stale, out=in_stale)
             else:
-                take_extrapolated(src, out=inputs)
+                take_stale(src, out=inputs)
             do_step(t, m * H)
             if self._gauss_seidel:
                 read_outputs()
                 put(*publish)
         if not self._gauss_seidel:
-            for entry in self._stepping:
+            for entry in self._jacobi_readers:  # feed-through components are read in step 5
                 if k % entry[1] == 0:
                     entry[10]()
                     put(*entry[11])
@@ -381,8 +386,8 @@ class Execution:
     def _record_row(self, k: int) -> None:
         if k % self.settings.decimation:
             return
-        for comp in self.components:
-            comp.record()
+        for record in self._recorders:
+            record()
         np.copyto(self._record_rows[k // self.settings.decimation], self._stage)
         self.rows_written = k // self.settings.decimation + 1
 

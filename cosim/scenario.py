@@ -284,7 +284,7 @@ def build(scenario: Scenario, cache: SlaveCache | None = None) -> tuple[Executio
     _check_keys(scenario, sim, SIMULATION_KEYS, ["simulation"], "[simulation]")
     for key in ("stop", "step"):
         if key not in sim:
-            raise _err(scenario, f"simulation.{key}", ["simulation"], f"missing; [simulation] needs 'stop' and 'step' [s]")
+            raise _err(scenario, f"simulation.{key}", ["simulation"], "missing; [simulation] needs 'stop' and 'step' [s]")
     start = _number(scenario, sim.get("start", 0.0), "simulation.start", ["simulation", "start"])
     stop = _number(scenario, sim["stop"], "simulation.stop", ["simulation", "stop"])
     step = _number(scenario, sim["step"], "simulation.step", ["simulation", "step"], positive=True)

@@ -9,9 +9,8 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
-from fmpy.simulation import FMICallException
 
-from conftest import fmu
+from conftest import fmu, initialization_errors
 from modelica import max_relative_error, simulate_modelica
 
 # DESIGN.md rows: conductor ACSR 150/20 (paper Table 1), insulation/conductor contact, insulation cutting
@@ -308,13 +307,8 @@ def test_macro_step_independence():
     ("span", 0.5), ("unevenness_amplitude", 1.0), ("c_cut", 0.0), ("steel_core_diameter", 20e-3),
 ])
 def test_invalid_parameters_are_rejected(name, value):
-    messages = []
-
-    def logger(env, instance, status, category, message):
-        messages.append(message.decode())
-
-    with pytest.raises(FMICallException):
-        simulate_fmu(fmu("CablePlant"), stop_time=0.01, output_interval=1e-3, start_values={name: value}, logger=logger)
+    failed, messages = initialization_errors("CablePlant", {name: value})
+    assert failed
     assert any(name in m for m in messages), messages
 
 

@@ -9,7 +9,7 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from conftest import fmu
+from conftest import fmu, initialization_errors
 from modelica import max_relative_error, simulate_modelica
 
 # DESIGN.md "Plant parameters", computed here independently of the model
@@ -262,13 +262,8 @@ def test_stable_for_macro_steps(model, H):
                                          ("eta_screw", 1.5), ("k_variation", 1.0), ("k_mesh", -1e8),
                                          ("J_gear", 0.0), ("x_start", 0.02), ("x_max", -1.0)])
 def test_invalid_parameters_are_rejected(name, value):
-    messages = []
-
-    def logger(component, instance, status, category, message):
-        messages.append(message.decode() if isinstance(message, bytes) else str(message))
-
-    with pytest.raises(Exception):
-        simulate_fmu(gear(), stop_time=1e-3, step_size=1e-3, start_values={name: value}, logger=logger)
+    failed, messages = initialization_errors("GearTrain", {name: value})
+    assert failed
     assert any(name in m for m in messages), messages
 
 

@@ -32,7 +32,8 @@ typedef struct {
     int layer;
 } Contact;
 
-static double compliance_bend(const ModelVariables *v) { return v->span > 0.0 ? pow(v->span, 3) / (3.0 * v->EI) : 0.0; }
+/* span^3 / (3 EI), through the calculated parameter k_bend (set at initialization) */
+static double compliance_bend(const ModelVariables *v) { return v->span > 0.0 ? 1.0 / v->k_bend : 0.0; }
 
 static double unevenness_shape(const ModelVariables *v, double s) {
     const double lambda = v->unevenness_wavelength, phi = (double)v->seed * GOLDEN_ANGLE;
@@ -40,11 +41,16 @@ static double unevenness_shape(const ModelVariables *v, double s) {
             sin(2.0 * PI * s / (lambda / GOLDEN_RATIO_SQ) + 3.0 * phi)) / 3.0;
 }
 
-static Contact contact(const ModelVariables *v, double cut_depth) {
+/* The stiffness multiplier 1 + a n(x - gap): a function of the held input x only. */
+static double unevenness_at(const ModelVariables *v) {
+    return 1.0 + v->unevenness_amplitude * unevenness_shape(v, v->x - v->gap);
+}
+
+/* The contact for one state (cut_depth), with the unevenness of the held blade position. */
+static Contact contact(const ModelVariables *v, double cut_depth, double unevenness) {
     Contact c;
     const double cb = compliance_bend(v);
-    const double s = v->x - v->gap;
-    c.unevenness = 1.0 + v->unevenness_amplitude * unevenness_shape(v, s);
+    c.unevenness = unevenness;
     c.kappa = v->stiffness_scale * c.unevenness;
     c.residue = v->insulation_thickness - cut_depth;
     /* a thinner remaining layer is stiffer: k_insulation is the stiffness of the full, uncut layer */
@@ -127,24 +133,26 @@ void model_initialize(ModelInstance *m) {
 void model_derivatives(const ModelInstance *m, double t, const double *x, double *dx) {
     const ModelVariables *v = &m->v;
     const double cut_depth = x[STATE_cut_depth];
-    const Contact c = contact(v, cut_depth);
+    const Contact c = contact(v, cut_depth, v->unevenness);  /* set by model_begin_step */
     (void)t;
     dx[STATE_cut_depth] = (v->cutting && cut_depth < v->insulation_thickness && c.f > v->cutting_resistance)
                               ? (c.f - v->cutting_resistance) / v->c_cut : 0.0;
     dx[STATE_stripped_length] = c.residue < v->residue_tolerance ? v->rotation_speed * v->pitch : 0.0;
 }
 
+void model_begin_step(ModelInstance *m) { m->v.unevenness = unevenness_at(&m->v); }
+
 void model_after_substep(ModelInstance *m, double t) {
     ModelVariables *v = &m->v;
     (void)t;
     /* the conductor is not cut: a substep that crosses the cap ends on it */
     if (v->cut_depth > v->insulation_thickness) v->cut_depth = v->insulation_thickness;
-    v->damage_hold = fmax(v->damage_hold, contact(v, v->cut_depth).penetration);
+    v->damage_hold = fmax(v->damage_hold, contact(v, v->cut_depth, v->unevenness).penetration);
 }
 
 void model_update_outputs(ModelInstance *m, double t) {
     ModelVariables *v = &m->v;
-    const Contact c = contact(v, v->cut_depth);
+    const Contact c = contact(v, v->cut_depth, unevenness_at(v));  /* x may have been set since the step */
     (void)t;
     v->f = c.f;
     v->depth = c.depth;

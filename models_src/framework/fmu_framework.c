@@ -716,6 +716,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                currentCommunicationPoint, m->time);
         return fmi2Error;
     }
+    model_begin_step(m);
     if (integrate(m, currentCommunicationPoint, communicationStepSize) != fmi2OK) {
         m->state = MODEL_ERROR;
         return fmi2Error;

@@ -101,6 +101,10 @@ fmi2Status model_check_parameters(ModelInstance *m);
 /* Compute calculated parameters and the initial states from the parameters (end of initialization). */
 void model_initialize(ModelInstance *m);
 
+/* Start of a doStep, inputs and parameters now fixed for the whole step: precompute what depends on
+ * them only (the integrator then evaluates model_derivatives many times with the same inputs). */
+void model_begin_step(ModelInstance *m);
+
 /* dx/dt of the continuous states (order of N_STATES in model_variables.h), inputs held constant. */
 void model_derivatives(const ModelInstance *m, double t, const double *x, double *dx);
 

@@ -157,6 +157,8 @@ void model_derivatives(const ModelInstance *m, double t, const double *x, double
     dx[STATE_w_gear] = e.dw_gear;
 }
 
+void model_begin_step(ModelInstance *m) { (void)m; /* nothing depends on the inputs alone */ }
+
 void model_after_substep(ModelInstance *m, double t) {
     (void)m;
     (void)t;

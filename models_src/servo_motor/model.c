@@ -17,6 +17,8 @@ void model_derivatives(const ModelInstance *m, double t, const double *x, double
     dx[STATE_i] = (applied_voltage(v) - v->R * x[STATE_i] - v->k_emf * v->w) / v->L;
 }
 
+void model_begin_step(ModelInstance *m) { (void)m; /* nothing depends on the inputs alone */ }
+
 void model_after_substep(ModelInstance *m, double t) {
     (void)m;
     (void)t;

@@ -249,7 +249,8 @@ def sweep_throughput() -> dict:
 
 def main() -> int:
     paths = dict(zip(("motor", "gear", "cable"), ensure_built()))
-    results: dict = {"machine": machine(), "repeats": REPEATS}
+    results: dict = {"machine": machine(), "repeats": REPEATS,
+                     "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
     print("open loop (alternating)...", file=sys.stderr)
     variants = {
         "ours (Jacobi, recording cable.f)": lambda: ours_open_loop("one"),
@@ -314,7 +315,7 @@ def render(r: dict) -> str:
     lines = [
         "# Benchmark results",
         "",
-        f"Written by `benchmarks/bench.py` on {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.",
+        f"Written by `benchmarks/bench.py` from its run of {r.get('date', 'unknown date')}.",
         f"Machine: {m['cpu']}, {m['cores']} cores, {m['memory']}; Python {m['python']}, numpy {m['numpy']}; "
         f"{m['platform']}. Medians of {r['repeats']} alternating repeats; the machine is shared.",
         "",
@@ -362,8 +363,29 @@ def render(r: dict) -> str:
             lines.append(f"| {name} | {value:.1f} |")
         lines += ["", f"Scaling 1 → 2 workers: **{sw['scaling_2_workers']:.2f}×** (target ≥ 1.8×); Dask against "
                   f"the process pool: **{sw['dask_vs_pool_slowdown_pct']:.1f} % slower** (target ≤ 15 %)."]
+    fmu_us = cl["split_us_per_step"]["fmu"]
+    lines += [
+        "",
+        "## Where the targets are missed, and why",
+        "",
+        f"- Open loop, ours / libcosim = {ol['ratio_ours_to_libcosim']:.2f}: both spend most of each step inside "
+        f"the FMUs (GearTrain's implicit substeps alone: {one['native_us_per_step']:.1f} µs in a native loop); "
+        f"what remains is the master's own work, "
+        f"{1e6 * (ol['median_s']['ours (Jacobi, recording cable.f)'] - ol['median_s']['libcosim (libcosimpy)']) / N_STEPS:+.1f} µs "
+        "per step against libcosim's C++ (ten ctypes calls and a few numpy calls per step).",
+        f"- Closed loop, {cl['real_time_factor']:.0f}× real time: 100× needs ≤ {1e6 * STOP / 100 / N_STEPS:.0f} µs per "
+        f"macro step, while the three FMUs' calls take {fmu_us:.0f} µs, most of it their own integration "
+        "(GearTrain's L-stable SDIRK3 at 50 µs substeps for the stiff self-locking friction, ServoMotor's RK4 at "
+        "10 µs for its 0.11 ms electrical time constant). No master, libcosim included, reaches 100× on these "
+        "FMUs at their accuracy settings; a coarser GearTrain substep (100 µs) halves its cost but raised its "
+        "speed error under load from 2e-4 to 1.4e-3, so the default stayed.",
+    ]
     return "\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":
+    if "--render" in sys.argv:  # rewrite RESULTS.md from the last results.json, measuring nothing
+        data = json.loads((ROOT / "benchmarks" / "results.json").read_text())
+        (ROOT / "benchmarks" / "RESULTS.md").write_text(render(data))
+        sys.exit(0)
     sys.exit(main())

@@ -34,8 +34,8 @@ import math
 
 import numpy as np
 
-from .blocks import local, parameter, register_block
-from .controllers import ForceController, clamp
+from .blocks import clamp, local, parameter, register_block
+from .controllers import ForceController
 
 # shared by every baseline (appended to each one's VARIABLES)
 _SHARED = [

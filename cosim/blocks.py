@@ -134,8 +134,30 @@ class PythonBlock(Component):
         raise NotImplementedError
 
 
-def _clamp(value: float, low: float, high: float) -> float:
-    return low if value < low else high if value > high else value
+def clamp(value: float, limit: float) -> float:
+    return -limit if value < -limit else limit if value > limit else value
+
+
+class PositionLoop:
+    """PID from position error [m] to voltage [V], clamped to ±limit, with conditional integration
+    (the integrator stops while the output saturates in the error's direction)."""
+
+    def __init__(self):
+        self.reset()
+
+    def reset(self):
+        self.integral = 0.0
+        self.last_error = None
+
+    def voltage(self, error: float, dt: float, kp: float, ki: float, kd: float, limit: float) -> float:
+        derivative = 0.0 if self.last_error is None or dt <= 0 else (error - self.last_error) / dt
+        self.last_error = error
+        unclamped = kp * error + ki * (self.integral + error * dt) + kd * derivative
+        u = clamp(unclamped, limit)
+        if u == unclamped or (unclamped > 0) != (error > 0):
+            self.integral += error * dt
+        self.saturated = u != unclamped
+        return u
 
 
 @register_block("position_feed")
@@ -162,8 +184,7 @@ class PositionFeed(PythonBlock):
     FEEDTHROUGH = {"u": ("x",)}
 
     def start(self, time):
-        self._integral = 0.0
-        self._last_error = None
+        self.loop = PositionLoop()
         self._last_time = time
 
     def compute(self, time):
@@ -174,14 +195,8 @@ class PositionFeed(PythonBlock):
             target, -v[self.i_feed_speed] * elapsed)
         error = x_ref - v[self.i_x]
         dt = time - self._last_time
-        derivative = 0.0 if self._last_error is None or dt <= 0 else (error - self._last_error) / dt
-        limit = v[self.i_u_limit]
-        u_unclamped = v[self.i_kp] * error + v[self.i_ki] * self._integral + v[self.i_kd] * derivative
-        u = _clamp(u_unclamped, -limit, limit)
-        # anti-windup: integrate only while the output is not saturated in the error's direction
-        if dt > 0 and (u == u_unclamped or (u_unclamped > limit) != (error > 0)):
-            self._integral += error * dt
-        self._last_error, self._last_time = error, time
+        self._last_time = time
+        u = self.loop.voltage(error, dt, v[self.i_kp], v[self.i_ki], v[self.i_kd], v[self.i_u_limit])
         v[self.i_u] = u
         v[self.i_x_ref] = x_ref
         v[self.i_position_error] = error

@@ -210,18 +210,9 @@ def build_parser() -> argparse.ArgumentParser:
         "after Ctrl-C or kill -9 without recomputing finished runs. Exit code 0 when every run succeeded, "
         "1 when some failed (recorded with their error), 2 for a mistake in the spec, 130 when interrupted.",
     )
-    p.add_argument("spec", help="sweep spec, e.g. scenarios/insulation_sweep.toml")
-    p.add_argument("-o", "--output", help="output folder (default: [output].folder, else results/sweep_<spec>)")
-    p.add_argument("--executor", choices=("serial", "pool", "dask"),
-                   help="serial, pool (default) or dask; --dask implies dask")
-    p.add_argument("-j", "--workers", type=int, help="worker processes (default: all cores)")
-    p.add_argument("--dask", metavar="ADDRESS", help="run on Dask: 'local' for a LocalCluster of --workers "
-                   "processes, or tcp://host:port for an existing scheduler")
-    p.add_argument("--resume", action="store_true", help="continue the sweep in the output folder: only runs it "
-                   "does not hold yet are computed")
-    p.add_argument("--retry-failed", action="store_true", help="with --resume, also recompute failed runs")
-    p.add_argument("--overwrite", action="store_true", help="delete the folder's summary and frames and start again")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar or progress lines")
+    from .sweep import add_arguments as sweep_arguments  # one definition, shared with python -m cosim.sweep
+
+    sweep_arguments(p)
     p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser(
@@ -232,10 +223,9 @@ def build_parser() -> argparse.ArgumentParser:
         "into SWEEP_DIR/report/, with an overview of success rate, force RMSE, conductor damage and "
         "efficiency, and write and print report.md, a short text summary.",
     )
-    p.add_argument("folder", metavar="SWEEP_DIR", help="a sweep folder (written by cosim sweep)")
-    p.add_argument("-o", "--output", help="where to write the figures and report.md (default SWEEP_DIR/report)")
-    p.add_argument("--metrics", help="comma-separated metrics to plot (default: all)")
-    p.add_argument("-q", "--quiet", action="store_true", help="do not print the summary")
+    from .report import add_arguments as report_arguments
+
+    report_arguments(p)
     p.set_defaults(func=_cmd_report)
     return parser
 

@@ -25,35 +25,9 @@ import math
 
 import numpy as np
 
-from .blocks import PythonBlock, input_, local, output, parameter, register_block
+from .blocks import PositionLoop, PythonBlock, input_, local, output, parameter, register_block
 
 APPROACH, FORCE_CONTROL, HOLD, RETRACT = 0.0, 1.0, 2.0, 3.0
-
-
-def clamp(value: float, limit: float) -> float:
-    return -limit if value < -limit else limit if value > limit else value
-
-
-class PositionLoop:
-    """PID from position error [m] to voltage [V], clamped to ±limit, with conditional integration
-    (the integrator stops while the output saturates in the error's direction)."""
-
-    def __init__(self):
-        self.reset()
-
-    def reset(self):
-        self.integral = 0.0
-        self.last_error = None
-
-    def voltage(self, error: float, dt: float, kp: float, ki: float, kd: float, limit: float) -> float:
-        derivative = 0.0 if self.last_error is None or dt <= 0 else (error - self.last_error) / dt
-        self.last_error = error
-        unclamped = kp * error + ki * (self.integral + error * dt) + kd * derivative
-        u = clamp(unclamped, limit)
-        if u == unclamped or (unclamped > 0) != (error > 0):
-            self.integral += error * dt
-        self.saturated = u != unclamped
-        return u
 
 
 class ForceController(PythonBlock):

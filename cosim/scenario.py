@@ -82,27 +82,32 @@ class Scenario:
 def load(source: str | Path | dict, overrides: dict | None = None) -> Scenario:
     """Read a scenario from a path, TOML text or an already parsed dict and apply overrides
     ('component.parameter' or 'simulation.key' -> value). Structure is checked by :func:`build`."""
-    path = None
     if isinstance(source, dict):
-        data, text = copy.deepcopy(source), repr(source)
+        data, text, path = copy.deepcopy(source), repr(source), None
     else:
-        as_path = Path(source)
-        if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source and as_path.suffix == ".toml"):
-            path = as_path
-            if not as_path.is_file():
-                raise ScenarioError(as_path, "", "scenario file not found")
-            text = as_path.read_text()
-        else:
-            text = str(source)
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            line = re.search(r"line (\d+)", str(exc))
-            raise ScenarioError(path, "", f"not valid TOML: {exc}", int(line.group(1)) if line else None) from exc
+        data, text, path = read_toml(source, "scenario file")
     scenario = Scenario(data=data, path=path, text=text, overrides=dict(overrides or {}))
     for key, value in scenario.overrides.items():
         _apply_override(scenario, key, value)
     return scenario
+
+
+def read_toml(source: str | Path, what: str) -> tuple[dict, str, Path | None]:
+    """(data, text, path) of a TOML file (a Path, or a str ending in .toml) or of TOML text; a missing
+    file or invalid TOML is a ScenarioError naming the file and line."""
+    path = None
+    if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source and source.endswith(".toml")):
+        path = Path(source)
+        if not path.is_file():
+            raise ScenarioError(path, "", f"{what} not found")
+        text = path.read_text()
+    else:
+        text = str(source)
+    try:
+        return tomllib.loads(text), text, path
+    except tomllib.TOMLDecodeError as exc:
+        line = re.search(r"line (\d+)", str(exc))
+        raise ScenarioError(path, "", f"not valid TOML: {exc}", int(line.group(1)) if line else None) from exc
 
 
 def _apply_override(scenario: Scenario, key: str, value) -> None:

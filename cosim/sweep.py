@@ -84,7 +84,6 @@ import os
 import socket
 import sys
 import time
-import tomllib
 import types
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -92,7 +91,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .scenario import ScenarioError, line_of, nearest
+from .scenario import ScenarioError, line_of, nearest, read_toml
 
 SPEC_KEYS = {"title", "description", "scenario", "design", "parameters", "links", "overrides", "output"}
 DESIGN_KEYS = {"kind", "replicates", "seed", "n", "seed_parameter"}
@@ -246,24 +245,10 @@ def load_spec(source: str | Path | dict, base_dir: str | Path | None = None, che
     """Read and check a sweep spec: a path, TOML text or a dict (relative paths against `base_dir`,
     default: the spec file's folder, else the working directory). With `check`, the scenario is
     built once to check every parameter name (and the FMUs are built when their sources changed)."""
-    path = None
     if isinstance(source, dict):
-        data, text = copy.deepcopy(source), json.dumps(source, sort_keys=True, default=repr)
+        data, text, path = copy.deepcopy(source), json.dumps(source, sort_keys=True, default=repr), None
     else:
-        if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source and source.endswith(".toml")):
-            path = Path(source)
-            if not path.is_file():
-                raise ScenarioError(path, "", "sweep spec not found")
-            text = path.read_text()
-        else:
-            text = str(source)
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            import re
-
-            line = re.search(r"line (\d+)", str(exc))
-            raise ScenarioError(path, "", f"not valid TOML: {exc}", int(line.group(1)) if line else None) from exc
+        data, text, path = read_toml(source, "sweep spec")
     base = Path(base_dir) if base_dir is not None else (path.parent if path else Path.cwd())
 
     def err(key: str, message: str, needle: str | None = None) -> ScenarioError:

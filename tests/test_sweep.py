@@ -282,11 +282,10 @@ def test_notebook_runs_in_a_jupyter_kernel(tmp_path, monkeypatch):
     monkeypatch.setenv("COSIM_NOTEBOOK_OUT", str(tmp_path / "notebook_sweep"))
     monkeypatch.setenv("MPLBACKEND", "module://matplotlib_inline.backend_inline")
     notebook = nbformat.read(ROOT / "notebooks" / "insulation_sweep.ipynb", as_version=4)
-    started = time.monotonic()
-    NotebookClient(notebook, timeout=120, kernel_name="cosim-test",
+    # the 60 s budget is a per-cell limit of the kernel client, not a timing assertion
+    # (speed is measured in benchmarks/); it took ~13 s here
+    NotebookClient(notebook, timeout=60, kernel_name="cosim-test",
                    resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()
-    elapsed = time.monotonic() - started
-    assert elapsed < 60, f"the notebook took {elapsed:.0f} s"
     outputs = [o for cell in notebook.cells if cell.cell_type == "code" for o in cell.outputs]
     assert sum("image/png" in o.get("data", {}) for o in outputs) >= 2
     summary = sweep_module.open_sweep(tmp_path / "notebook_sweep").summary

@@ -17,7 +17,7 @@ the controller reports phases, else from first contact on). Key names carry thei
 | conductor_damage_m, residue_m, stripped_length_m | the cable's outputs at the end |
 | operation_time_s | until the blade is back within 0.1 mm of its start after the release, else the run's length |
 | efficiency_m_per_min | stripped_length / operation_time |
-| success | cut through (residue ≤ residue_tolerance), conductor_damage ≤ damage_tolerance, stripped_length > 0 (cutting scenarios only) |
+| success | cut through (residue ≤ residue_tolerance), conductor_damage ≤ damage_tolerance, stripped_length > 0 (only for an operation that cuts and strips: cutting on and the blade rotated at some time; so is efficiency) |
 """
 
 from __future__ import annotations
@@ -52,7 +52,8 @@ def _settling_time(t, error, band, start_index) -> float:
 
 def compute(frame: pd.DataFrame, roles: dict[str, str], jump_times=(), cutting: bool | None = None,
             residue_tolerance: float = RESIDUE_TOLERANCE, damage_tolerance: float = DAMAGE_TOLERANCE) -> dict:
-    """Metrics of one run; `jump_times` are the times of stiffness changes (scenario events)."""
+    """Metrics of one run; `jump_times` are the times of stiffness changes (scenario events);
+    `cutting`: the run is a stripping operation (success and efficiency are defined)."""
     out: dict[str, float] = {}
     if len(frame) == 0:
         return out
@@ -108,7 +109,7 @@ def compute(frame: pd.DataFrame, roles: dict[str, str], jump_times=(), cutting: 
             if len(back):
                 operation_end = t[i_release + back[0]]
         out["operation_time_s"] = float(operation_end - t[0])
-        if "stripped_length_m" in out and out["operation_time_s"] > 0:
+        if cutting and "stripped_length_m" in out and out["operation_time_s"] > 0:
             out["efficiency_m_per_min"] = 60.0 * out["stripped_length_m"] / out["operation_time_s"]
     if cutting and "residue_m" in out and "conductor_damage_m" in out:
         out["success"] = float(out["residue_m"] <= residue_tolerance and out["conductor_damage_m"] <= damage_tolerance

@@ -51,11 +51,14 @@ def metrics_of(frame, roles: dict[str, str], execution) -> dict:
     cable = roles.get("cable")
     jump_times = sorted({ev.time for _, _, ev in execution.all_events
                          if ev.component == cable and ev.variable == "stiffness_scale"})
-    cutting = None
+    stripping = None  # success and efficiency mean something only for an operation that cuts and strips
     if cable:
-        spec = execution.by_name[cable].variables.get("cutting")
-        cutting = bool(execution.start_values.get(cable, {}).get("cutting", spec.start if spec else False))
-    return _metrics.compute(frame, roles, jump_times=jump_times, cutting=cutting)
+        comp, start = execution.by_name[cable], execution.start_values.get(cable, {})
+        cutting = bool(start.get("cutting", comp.variables["cutting"].start if "cutting" in comp.variables else 0))
+        rotation = [start.get("rotation_speed", 0.0)] + [ev.value for _, _, ev in execution.all_events
+                                                         if ev.component == cable and ev.variable == "rotation_speed"]
+        stripping = cutting and any(r > 0 for r in rotation)
+    return _metrics.compute(frame, roles, jump_times=jump_times, cutting=stripping)
 
 
 def _normalise_overrides(overrides: dict | None, kwargs: dict) -> dict:

@@ -221,6 +221,8 @@ def test_failing_runs_are_recorded_and_the_others_complete(tmp_path, monkeypatch
     monkeypatch.syspath_prepend(str(tmp_path))  # inherited by the pool's spawned workers
     text = DEFAULT.read_text().replace('"motor.tau -> gear.tau",', '"bad.tau -> gear.tau",')
     text += '\n[components.bad]\nblock = "sweep_fault_block:BadTorque"\n'
+    # the blade rotates at the end: a stripping operation, so `success` is defined (and 0 for a failure)
+    text += '\n[[events]]\ntime = 0.9\nset = "cable.rotation_speed"\nvalue = 5.0\n'
     scenario = tmp_path / "faulty.toml"
     scenario.write_text(text)
     spec_path = write_spec(tmp_path, """

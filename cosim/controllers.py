@@ -77,7 +77,6 @@ class ForceController(PythonBlock):
         self.values[self.i_phase] = APPROACH
         self.values[self.i_x_d] = self.values[self.i_x]
         self.values[self.i_surface_at_contact] = math.nan
-        self.contact_time = math.nan
 
     # -- shared pieces --
 
@@ -118,15 +117,14 @@ class ForceController(PythonBlock):
             self.loop.reset()
         if phase == APPROACH and f > v[self.i_contact_force]:
             phase = FORCE_CONTROL
-            self.contact_time = time
             v[self.i_surface_at_contact] = v[self.i_x] - f / v[self.i_k_env_initial]
             self.on_contact(time, f)
         thickness = v[self.i_insulation_thickness_measured]
         if phase == FORCE_CONTROL and thickness > 0 and (
                 v[self.i_x] - v[self.i_surface_at_contact] >= thickness - v[self.i_stop_margin]):
             # depth stop: the cut is (nearly) through the measured insulation; the blade holds here
+            self.hold(v[self.i_x])
             phase = HOLD
-            self.hold_position = v[self.i_x]
         v[self.i_phase] = phase
         if phase == APPROACH:
             u = self.track_position(math.inf, dt, v[self.i_approach_speed])  # feed until contact

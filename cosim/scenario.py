@@ -74,10 +74,6 @@ class Scenario:
         digest.update(repr(sorted(self.overrides.items())).encode())
         return digest.hexdigest()
 
-    @property
-    def settings(self) -> dict:
-        return self.data.get("simulation", {})
-
 
 def load(source: str | Path | dict, overrides: dict | None = None) -> Scenario:
     """Read a scenario from a path, TOML text or an already parsed dict and apply overrides

@@ -229,7 +229,8 @@ class FMUSlave(Component):
                         "setting the inputs", start_time)
         self._check(fmu.fmi2ExitInitializationMode(self._component), "fmi2ExitInitializationMode", start_time)
         self._initialized = True
-        self.read_outputs(start_time)
+        self._now = start_time  # [s] the FMU's time, for messages
+        self.read_outputs()
 
     def set_value(self, name, value, time):
         self._set_any(name, value, time)
@@ -241,7 +242,8 @@ class FMUSlave(Component):
             status = self._set_real(self._component, self._in_vr, self._n_in, self._in_buf)
             if status > 1:
                 self._check(status, "fmi2SetReal of the inputs", time)
-        self.read_outputs(time)
+        self._now = time
+        self.read_outputs()
 
     def do_step(self, time, step):
         if self._n_in:
@@ -251,20 +253,21 @@ class FMUSlave(Component):
         status = self._do_step(self._component, time, step, 1)
         if status > 1:
             self._check(status, f"fmi2DoStep({time:.9g}, {step:g})", time)
+        self._now = time + step
 
-    def read_outputs(self, time=0.0):
+    def read_outputs(self):
         real, integer = self._out_real, self._out_int
         if real is not None:
             status = self._get_real(self._component, real[0], real[1], real[2])
             if status > 1:
-                self._check(status, "fmi2GetReal of the outputs", time)
+                self._check(status, "fmi2GetReal of the outputs", self._now)
         if integer is not None:
             status = self._get_integer(self._component, integer[0], integer[1], integer[2])
             if status > 1:
-                self._check(status, "fmi2GetInteger of the outputs", time)
+                self._check(status, "fmi2GetInteger of the outputs", self._now)
             np.copyto(integer[4], integer[3])
 
-    def record(self, time=0.0):
+    def record(self):
         real, integer = self._rec_real, self._rec_int
         if real is not None:
             self._get_real(self._component, real[0], real[1], real[2])

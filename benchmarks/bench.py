@@ -137,9 +137,11 @@ def fmpy_plain_open_loop(paths) -> float:
 def closed_loop_split() -> dict:
     """Shares of the step time (timers around every component call)."""
     from cosim.blocks import PythonBlock
-    from cosim.scenario import build, load
+    from cosim.master import Execution
+    from cosim.runner import instantiate, structure_of
 
-    execution, _ = build(load(FULL_OPERATION))
+    structure = structure_of(FULL_OPERATION)
+    execution = Execution(structure, instantiate(structure))
     buckets = {"fmu": 0, "controller": 0, "recording": 0}
     clock = time.perf_counter_ns
 
@@ -187,9 +189,10 @@ def native_loop_us(gear_fmu: Path, workdir: Path) -> float:
 
 
 def ours_one_fmu_us(gear_fmu: Path) -> float:
+    from cosim.descriptions import read_fmu
     from cosim.slaves import FMUSlave
 
-    slave = FMUSlave("gear", gear_fmu)
+    slave = FMUSlave("gear", read_fmu(gear_fmu))
     out = np.zeros(4)
     slave.bind(["tau", "f"], ["w", "phi", "x", "v"], out, [], np.zeros(0))
     slave.input_values[:] = (0.01, 30.0)
@@ -248,7 +251,7 @@ def sweep_throughput() -> dict:
 
 
 def main() -> int:
-    paths = dict(zip(("motor", "gear", "cable"), ensure_built()))
+    paths = dict(zip(("motor", "gear", "cable"), ensure_built(["ServoMotor", "GearTrain", "CablePlant"])))
     results: dict = {"machine": machine(), "repeats": REPEATS,
                      "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
     print("open loop (alternating)...", file=sys.stderr)

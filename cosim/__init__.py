@@ -1,13 +1,49 @@
-"""cosim: co-simulation of a power-distribution robot's wire stripper.
+"""cosim: co-simulation of FMI 2.0 Co-Simulation FMUs and Python blocks by a Python master — and, on
+top of that engine, the wire stripper of a power-distribution robot (:mod:`cosim.wirestripper`).
 
-The plant is three FMI 2.0 Co-Simulation FMUs built from ``models_src/`` (ServoMotor, GearTrain,
-CablePlant); see ``cosim.fmu_build`` for the build and ``cosim.cli`` for the command line.
+What a notebook needs::
+
+    import cosim
+    structure = cosim.load("scenarios/default.toml")      # validated, nothing instantiated
+    structure.variables()                                  # every variable as a DataFrame
+    result = cosim.run(structure, {"simulation.stop": 1.0}, plot=True)
+    result.frame, result.metrics, result.figures()         # shown inline in Jupyter
+    sweep = cosim.sweep("scenarios/insulation_sweep.toml", executor="pool")
+    comparison = cosim.compare("scenarios/full_operation.toml", n=5)
+    cosim.read("results/default")                          # a written run (Result) or sweep (SweepResult)
 """
 
 __version__ = "0.1.0"
 
-from .runner import RunFailed, run  # noqa: E402
-from .scenario import ScenarioError  # noqa: E402
-from . import sweep  # noqa: E402  (callable: cosim.sweep(spec, executor=...))
+from pathlib import Path
 
-__all__ = ["run", "sweep", "RunFailed", "ScenarioError"]
+from . import sweep  # noqa: E402  (callable: cosim.sweep(spec, executor=...))
+from .checks import ScenarioError  # noqa: E402
+from .results import Result  # noqa: E402
+from .runner import RunFailed, run  # noqa: E402
+from .structure import SystemStructure, load  # noqa: E402
+from .sweep import SweepResult, load_spec  # noqa: E402
+
+
+def read(folder: str | Path):
+    """A written run folder as a Result, or a sweep folder as a SweepResult."""
+    from .results import METADATA_FILE, read_run
+    from .sweep.store import MANIFEST_FILE
+
+    folder = Path(folder)
+    if (folder / MANIFEST_FILE).is_file():
+        return SweepResult(folder)
+    if (folder / METADATA_FILE).is_file():
+        return read_run(folder)
+    raise FileNotFoundError(f"{folder} is neither a run folder ({METADATA_FILE}) nor a sweep folder ({MANIFEST_FILE})")
+
+
+def compare(scenario, n: int = 20, seed: int = 0, controllers=None, **kwargs):
+    """The wire stripper's controller comparison (cosim.wirestripper.study.compare)."""
+    from .wirestripper.study import compare as _compare
+
+    return _compare(scenario, n, seed, controllers, **kwargs)
+
+
+__all__ = ["load", "run", "sweep", "compare", "read", "load_spec", "Result", "SweepResult", "SystemStructure",
+           "RunFailed", "ScenarioError"]

@@ -1,5 +1,5 @@
-"""Python blocks: components written in Python (controllers, sources) that the master steps exactly
-like FMUs.
+"""Python blocks: components written in Python (controllers, signal sources) that the master steps
+exactly like FMUs.
 
 A block declares its variables once (:class:`VariableSpec` rows, like an FMU's variable table) and
 keeps all their values in one numpy array ``values``; its code reads and writes that array through
@@ -7,7 +7,9 @@ integer indices fixed at construction, so a step builds no dict. A block is *sam
 its outputs in :meth:`PythonBlock.compute` at its sample instants (a multiple of the macro step)
 and holds them in between — the outputs are discrete-time signals, never extrapolated.
 
-Blocks are found by name through :data:`BLOCKS` (``@register_block("name")``).
+Blocks are found by name through :data:`BLOCKS` (``@register_block("name")``); the blocks of the
+installed applications (entry points ``cosim.applications``) register themselves when first looked
+up (:func:`find_block`).
 """
 
 from __future__ import annotations
@@ -16,18 +18,13 @@ import math
 
 import numpy as np
 
-from .slaves import Component, VariableSpec
+from .applications import Registry
+from .descriptions import VariableSpec
+from .slaves import Component
 
-BLOCKS: dict[str, type["PythonBlock"]] = {}
-
-
-def register_block(name: str):
-    def decorate(cls):
-        cls.block_name = name
-        BLOCKS[name] = cls
-        return cls
-
-    return decorate
+BLOCKS = Registry("block_name")  # name -> PythonBlock subclass
+register_block = BLOCKS.register
+find_block = BLOCKS.find
 
 
 def parameter(name, start, unit="1", description="", min=None, max=None, variability="fixed"):
@@ -56,9 +53,13 @@ class PythonBlock(Component):
     COMMON = [parameter("sample_period", 0.0, "s", "sample period; 0 means every macro step "
                         "(must be a multiple of the macro step)", min=0.0)]
 
+    @classmethod
+    def declared_variables(cls) -> list[VariableSpec]:
+        return cls.COMMON + cls.VARIABLES
+
     def __init__(self, name: str):
         self.name = name
-        specs = self.COMMON + self.VARIABLES
+        specs = self.declared_variables()
         self.variables = {spec.name: spec for spec in specs}
         self.index = {spec.name: k for k, spec in enumerate(specs)}
         self.values = np.array([spec.start or 0.0 for spec in specs], dtype=float)
@@ -138,75 +139,11 @@ def clamp(value: float, limit: float) -> float:
     return -limit if value < -limit else limit if value > limit else value
 
 
-class PositionLoop:
-    """PID from position error [m] to voltage [V], clamped to ±limit, with conditional integration
-    (the integrator stops while the output saturates in the error's direction)."""
+class ProfileSource(PythonBlock):
+    """The scenario's [reference] profile as a signal (output `value`, in the unit of the input it
+    drives), see cosim.profiles."""
 
-    def __init__(self):
-        self.reset()
-
-    def reset(self):
-        self.integral = 0.0
-        self.last_error = None
-
-    def voltage(self, error: float, dt: float, kp: float, ki: float, kd: float, limit: float) -> float:
-        derivative = 0.0 if self.last_error is None or dt <= 0 else (error - self.last_error) / dt
-        self.last_error = error
-        unclamped = kp * error + ki * (self.integral + error * dt) + kd * derivative
-        u = clamp(unclamped, limit)
-        if u == unclamped or (unclamped > 0) != (error > 0):
-            self.integral += error * dt
-        self.saturated = u != unclamped
-        return u
-
-
-@register_block("position_feed")
-class PositionFeed(PythonBlock):
-    """Position-controlled radial feed: the blade reference moves from its start at `feed_speed`
-    to `target_position` (after `start_delay`) and a PID loop turns the position error into the motor
-    voltage, clamped to ±u_limit with conditional-integration anti-windup. No force control: the
-    plain feed the force controllers are compared against. Gains: DESIGN.md's prototype PID."""
-
-    VARIABLES = [
-        parameter("feed_speed", 2e-3, "m/s", "speed of the position reference", min=0.0),
-        parameter("target_position", 1.5e-3, "m", "final blade position (blade starts at 0; surface at 1 mm)"),
-        parameter("start_delay", 0.0, "s", "time before the reference starts to move", min=0.0),
-        parameter("kp", 1e5, "V/m", "proportional gain (DESIGN.md prototype)", min=0.0),
-        parameter("ki", 1e6, "V/(m.s)", "integral gain (DESIGN.md prototype)", min=0.0),
-        parameter("kd", 0.0, "V.s/m", "derivative gain", min=0.0),
-        parameter("u_limit", 12.0, "V", "voltage limit (the motor's supply)", min=0.0),
-        input_("x", "m", "measured blade position"),
-        input_("f", "N", "measured contact force (recorded only)"),
-        output("u", "V", "motor voltage command"),
-        local("x_ref", "m", "blade position reference"),
-        local("position_error", "m", "x_ref - x"),
-    ]
-    FEEDTHROUGH = {"u": ("x",)}
-
-    def start(self, time):
-        self.loop = PositionLoop()
-        self._last_time = time
-
-    def compute(self, time):
-        v = self.values
-        elapsed = max(0.0, time - self.start_time - v[self.i_start_delay])
-        target = v[self.i_target_position]
-        x_ref = min(target, v[self.i_feed_speed] * elapsed) if target >= 0 else max(
-            target, -v[self.i_feed_speed] * elapsed)
-        error = x_ref - v[self.i_x]
-        dt = time - self._last_time
-        self._last_time = time
-        u = self.loop.voltage(error, dt, v[self.i_kp], v[self.i_ki], v[self.i_kd], v[self.i_u_limit])
-        v[self.i_u] = u
-        v[self.i_x_ref] = x_ref
-        v[self.i_position_error] = error
-
-
-@register_block("reference")
-class ReferenceSource(PythonBlock):
-    """The scenario's reference force profile as a signal (output `value`), see cosim.profiles."""
-
-    VARIABLES = [output("value", "N", "reference force f_r")]
+    VARIABLES = [output("value", "1", "the reference profile's value")]
 
     def __init__(self, name: str, profile=None):
         super().__init__(name)

@@ -46,7 +46,7 @@ def _cmd_validate(args) -> int:
 
 
 def _parse_assignment(text: str):
-    """'cable.insulation_thickness=3e-3' -> ('cable.insulation_thickness', 0.003); values are TOML
+    """'spring.k=1e3' -> ('spring.k', 1000.0); values are TOML
     literals (numbers, true/false, quoted strings), anything else is taken as a string."""
     import tomllib
 
@@ -61,8 +61,8 @@ def _parse_assignment(text: str):
 
 
 def _cmd_run(args) -> int:
+    from .checks import ScenarioError
     from .runner import RunFailed, run
-    from .scenario import ScenarioError
 
     try:
         overrides = dict(_parse_assignment(item) for item in args.set or [])
@@ -96,37 +96,8 @@ def _print_summary(result) -> None:
         print(f"wrote         {path}")
 
 
-def _cmd_compare(args) -> int:
-    from . import compare as cmp
-    from .scenario import ScenarioError
-
-    out = Path(args.output) if args.output else Path("results") / f"compare_{Path(args.scenario).stem}"
-    controllers = args.controllers.split(",") if args.controllers else None
-    try:
-        names = cmp.controller_names()
-        for name in controllers or []:
-            if name not in names:
-                print(f"cosim compare: unknown controller '{name}'; the controllers are {names}", file=sys.stderr)
-                return 2
-
-        def progress(done, total, controller, trial):
-            if not args.quiet:
-                print(f"[{done}/{total}] trial {trial} {controller}", file=sys.stderr)
-
-        runs, table, frames, roles = cmp.compare(args.scenario, n=args.n, seed=args.seed, controllers=controllers,
-                                                 progress=progress)
-    except ScenarioError as exc:
-        print(f"cosim compare: error: {exc}", file=sys.stderr)
-        return 2
-    files = cmp.write(out, runs, table, frames, roles)
-    print(cmp.format_table(table))
-    for path in files:
-        print(f"wrote {path}")
-    return 0
-
-
 def _cmd_sweep(args) -> int:
-    from .sweep import command
+    from .sweep.cli import command
 
     return command(args)
 
@@ -140,17 +111,19 @@ def _cmd_report(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="cosim",
-        description="Co-simulation of a power-distribution robot's wire stripper: servo motor, gear train "
-        "with lead screw and cable as FMI 2.0 Co-Simulation FMUs, stepped by a Python master.",
+        description="Co-simulation of FMI 2.0 Co-Simulation FMUs and Python blocks by a Python master: "
+        "scenario files, sweeps, reports. The installed applications add their own "
+        "commands.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     p = sub.add_parser(
         "build",
-        help="compile the plant FMUs from models_src/ into fmus/",
-        description="Compile ServoMotor.fmu, GearTrain.fmu and CablePlant.fmu from models_src/ into fmus/ "
-        "(platform binary and C sources inside, through fmpy's CMake tooling). Only FMUs whose sources "
-        "changed are rebuilt (content hash); every command that needs the FMUs does this first.",
+        help="compile the project's FMUs from models_src/ into fmus/",
+        description="Compile every model of models_src/ (a folder with variables.toml, model.c and its "
+        "Modelica specification) into fmus/<Model>.fmu (platform binary and C sources inside, through fmpy's "
+        "CMake tooling). Only FMUs whose sources changed are rebuilt (content hash); every command that needs "
+        "the FMUs does this first.",
     )
     p.add_argument("--force", action="store_true", help="rebuild all FMUs even if their sources are unchanged")
     p.set_defaults(func=_cmd_build)
@@ -160,9 +133,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="check FMUs with fmpy's validation and a short simulation",
         description="Validate FMUs: fmpy's model-description checks (schema, variables, model structure, "
         "units) and a 0.1 s simulation with default inputs whose outputs must stay finite. Without "
-        "arguments, the three plant FMUs (built first when needed).",
+        "arguments, the project's FMUs (built first when needed).",
     )
-    p.add_argument("fmus", nargs="*", metavar="FMU", help="FMU files to validate (default: the plant FMUs)")
+    p.add_argument("fmus", nargs="*", metavar="FMU", help="FMU files to validate (default: the project's FMUs)")
     p.set_defaults(func=_cmd_validate)
 
     p = sub.add_parser(
@@ -177,40 +150,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", help="output folder (default: [output].folder, else results/<scenario>)")
     p.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
                    help="override a parameter or a simulation setting (simulation.stop=2.0); repeatable")
-    p.add_argument("--plot", action="store_true", help="also write PNG figures (force, position, voltage, current)")
+    p.add_argument("--plot", action="store_true", help="also write the figures of the scenario's analysis (PNG)")
     p.add_argument("--csv", action="store_true", help="write result.csv instead of result.parquet")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser(
-        "compare",
-        help="every controller on a seeded Monte Carlo of cables: a table like the paper's Table 2",
-        description="Run every force controller (or --controllers) on the same plant over N seeded cable "
-        "variations (insulation thickness 2.5-3.4 mm, insulation and conductor stiffness, unevenness) and "
-        "print and save a table like the paper's Table 2: accuracy (successes/attempts, 95%% Wilson "
-        "interval), efficiency m/min, an objective stability score (see cosim/metrics.py), force RMSE and "
-        "the p-value of a paired Wilcoxon signed-rank test of RLS-impedance against each baseline. Writes "
-        "runs.csv, table.csv, table.md and figures.",
-    )
-    p.add_argument("scenario", help="scenario file, e.g. scenarios/full_operation.toml")
-    p.add_argument("-n", type=int, default=20, help="number of cables (default 20)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the cable draw (default 0)")
-    p.add_argument("--controllers", help="comma-separated subset, e.g. rls_impedance,pid_force")
-    p.add_argument("-o", "--output", help="output folder (default results/compare_<scenario>)")
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
-    p.set_defaults(func=_cmd_compare)
-
-    p = sub.add_parser(
         "sweep",
         help="run a parameter sweep (grid, list, random or Latin hypercube) on all cores or a Dask cluster",
-        description="Run the co-simulations of a sweep spec (TOML; see cosim/sweep.py and "
-        "scenarios/insulation_sweep.toml): a grid, list, random or Latin-hypercube design over any "
+        description="Run the co-simulations of a sweep spec (TOML; see cosim/sweep/__init__.py and "
+        "the README's 'Sweeps'): a grid, list, random or Latin-hypercube design over any "
         "component.parameter, with replicates and seeds, serially, on a process pool (default: all cores) "
         "or on Dask (--dask local, or --dask tcp://host:port). Each run's summary row is appended to "
         "summary.jsonl as it finishes and its frame written to runs/<run_id>.parquet; --resume continues "
         "after Ctrl-C or kill -9 without recomputing finished runs. Exit code 0 when every run succeeded, "
         "1 when some failed (recorded with their error), 2 for a mistake in the spec, 130 when interrupted.",
     )
-    from .sweep import add_arguments as sweep_arguments  # one definition, shared with python -m cosim.sweep
+    from .sweep.cli import add_arguments as sweep_arguments  # one definition, shared with python -m cosim.sweep
 
     sweep_arguments(p)
     p.set_defaults(func=_cmd_sweep)
@@ -218,15 +173,22 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "report",
         help="figures and a text summary of a sweep folder",
-        description="Plot each metric of a sweep against each swept parameter (success rate with a 95%% "
-        "Wilson interval; the other metrics as mean and standard deviation over the successful runs) "
-        "into SWEEP_DIR/report/, with an overview of success rate, force RMSE, conductor damage and "
-        "efficiency, and write and print report.md, a short text summary.",
+        description="Plot each metric of a sweep against each swept parameter (the analysis's outcome as a "
+        "rate with a 95%% Wilson interval; the other metrics as mean and standard deviation over the "
+        "completed runs; one curve per variant) into SWEEP_DIR/report/, with an overview of the analysis's "
+        "key metrics, and write and print report.md, a short text summary (with the variants side by side "
+        "and paired Wilcoxon tests when the sweep has variants).",
     )
     from .report import add_arguments as report_arguments
 
     report_arguments(p)
     p.set_defaults(func=_cmd_report)
+
+    from .applications import load_applications
+
+    for application in load_applications().values():
+        if hasattr(application, "add_commands"):
+            application.add_commands(sub)
     return parser
 
 

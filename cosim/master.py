@@ -13,21 +13,25 @@ accumulated step by step), reads top to bottom in :meth:`Execution._macro_step`:
    orders 1 and 2 feed the mean of the linear/quadratic extrapolation over the step (the
    Adams-Bashforth weights) — FMUs hold their inputs constant over a step, so the mean is the best
    constant. Outputs of Python blocks are sampled signals and are never extrapolated;
-4. every component due to step (multi-rate: every `step_multiple`-th macro step) gets its inputs
-   and does its step: Jacobi from the values at t_k; Gauss-Seidel in order, a component taking the
-   new outputs of those before it (so the cable reads the blade position at t_k+1);
-5. at t_k+1 the outputs are read and direct feed-through is evaluated in dependency order (the cable's
-   force is read *after* the new blade position reached it; the controller samples f and x at t_k+1);
-   a non-finite output stops the run.
+4. every component due to step gets its inputs and does its step: Jacobi from the values at t_k;
+   Gauss-Seidel in order, a component taking the new outputs of those before it (a component
+   downstream of another reads its outputs at t_k+1). Multi-rate: a component with
+   `step_multiple` m steps from t_k to t_k+m (k a multiple of m) and its outputs become known at
+   t_k+m, the end of its step; in between, the master holds them (and records their held values);
+5. at t_k+1 the outputs are read and direct feed-through is evaluated in dependency order (an output
+   that depends directly on an input is read *after* the new input reached it; sampled blocks
+   sample their inputs at t_k+1); a non-finite output stops the run.
 
 The step loop allocates nothing: every buffer, index array and bound method is prepared in
-:meth:`Execution.__init__`.
+:meth:`Execution.__init__` (the plans are :class:`StepPlan` and :class:`FeedthroughPlan` tuples).
+The orders, the step grid and the events come checked from the system structure.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -47,10 +51,13 @@ class Connection:
 
 @dataclass(frozen=True)
 class Event:
+    """Set `component.variable` to `value` at the macro-step boundary `step` (t = start + step H)."""
+
     time: float  # [s]
     component: str
     variable: str
     value: float
+    step: int = 0
 
 
 @dataclass
@@ -154,35 +161,56 @@ def _topological(names: list[str], connections: list[Connection], by_name) -> li
 
 def stepping_order(components: list[Component], connections: list[Connection]) -> list[str]:
     """The Gauss-Seidel order derived from the connection graph: a component whose input feeds an
-    output directly steps after the component driving that input (gear before cable before
-    controller); otherwise declaration order."""
+    output directly steps after the component driving that input; otherwise declaration order."""
     return _topological([c.name for c in components], connections, {c.name: c for c in components})
 
 
+class StepPlan(NamedTuple):
+    """What the step loop touches for one component, bound once before the run."""
+
+    component: Component
+    multiple: int  # the component steps every `multiple`-th macro step (multi-rate)
+    n_fresh: int  # Gauss-Seidel: how many of its inputs come from components already stepped
+    fresh_sources: np.ndarray  # signal indices of those inputs
+    stale_sources: np.ndarray  # ... and of the others (taken from the values at t_k or extrapolated)
+    fresh_inputs: np.ndarray  # views into component.input_values
+    stale_inputs: np.ndarray
+    sources: np.ndarray  # every input's signal index (n_fresh == 0)
+    inputs: np.ndarray  # component.input_values
+    do_step: Callable[[float, float], None]
+    read_outputs: Callable[[], None]
+    output_signals: np.ndarray  # where its outputs go in the signal array
+    output_buffer: np.ndarray  # the buffer read_outputs fills
+
+
+class FeedthroughPlan(NamedTuple):
+    """A component evaluated at communication points (direct feed-through, sampled blocks)."""
+
+    component: Component
+    sources: np.ndarray
+    inputs: np.ndarray
+    evaluate: Callable[[float], None]
+    output_signals: np.ndarray
+    output_buffer: np.ndarray
+
+
 class Execution:
-    """A prepared co-simulation: components, connections, events, settings and recording."""
+    """A co-simulation ready to run: the components of a validated system structure
+    (:class:`cosim.structure.SystemStructure`), bound to the master's buffers. Nothing is checked
+    here: the structure has checked the scenario, the components are its instances."""
 
-    def __init__(self, components: list[Component], connections: list[Connection], settings: Settings,
-                 events: list[Event] | None = None, recorded: list[str] | None = None,
-                 start_values: dict[str, dict[str, float]] | None = None):
-        self.components = components
-        self.by_name = {c.name: c for c in components}
-        self.connections = connections
-        self.settings = settings
-        self.start_values = start_values or {}
-        H = settings.step
-        self.n_steps = int(round((settings.stop - settings.start) / H))
-        if self.n_steps < 1 or abs(self.n_steps * H - (settings.stop - settings.start)) > 1e-9 * H * self.n_steps:
-            raise ValueError(f"stop - start = {settings.stop - settings.start:g} s is not a whole number of "
-                             f"macro steps of {H:g} s")
-
-        # -- the order of stepping and of feed-through evaluation
-        self.ft_order = feedthrough_order(components, connections)  # first: it names an algebraic loop
-        if settings.algorithm == "gauss-seidel":
-            self.order = list(settings.order) if settings.order else stepping_order(components, connections)
-        else:
-            self.order = [c.name for c in components]
+    def __init__(self, structure, components: dict[str, Component]):
+        self.structure = structure
+        self.settings = settings = structure.settings
+        self.components = [components[name] for name in structure.components]
+        self.by_name = components
+        self.connections = connections = structure.connections
+        self.start_values = {name: spec.start_values for name, spec in structure.components.items()}
+        self.n_steps = structure.n_steps
+        self.ft_order = structure.feedthrough_order
+        self.order = structure.order
         position = {name: k for k, name in enumerate(self.order)}
+        gauss_seidel = settings.algorithm == "gauss-seidel"
 
         # -- signals: every connected output, continuous ones first (only those are extrapolated)
         sources: list[tuple[str, str]] = []
@@ -191,7 +219,7 @@ class Execution:
                 sources.append((conn.source, conn.source_var))
 
         def is_continuous(key):
-            spec = self.by_name[key[0]].variables[key[1]]
+            spec = structure.components[key[0]].variables[key[1]]
             return spec.variability == "continuous" and spec.type == "Real"
 
         sources.sort(key=lambda key: not is_continuous(key))  # stable: declaration order otherwise
@@ -208,8 +236,8 @@ class Execution:
         self._extrapolated_discrete = self.extrapolated[nc:]
 
         # -- recording: a staging row the components fill, copied into a preallocated table
-        self.recorded = recorded if recorded is not None else self.default_recorded()
-        rec_by_comp: dict[str, list[str]] = {c.name: [] for c in components}
+        self.recorded = structure.recorded
+        rec_by_comp: dict[str, list[str]] = {c.name: [] for c in self.components}
         for item in self.recorded:
             comp_name, var = item.split(".", 1)
             rec_by_comp[comp_name].append(var)
@@ -220,48 +248,41 @@ class Execution:
         self.columns: list[str] = []
 
         # -- bind every component: its input layout (Gauss-Seidel: fresh sources first), outputs, records
-        self._out_buffers: dict[str, np.ndarray] = {}
-        self._out_signal_idx: dict[str, np.ndarray] = {}
-        self._plans: dict[str, tuple] = {}
-        for comp in components:
+        self._plans: dict[str, StepPlan] = {}
+        for comp in self.components:
             conns = [c for c in connections if c.target == comp.name]
-            if settings.algorithm == "gauss-seidel":
+            if gauss_seidel:
                 conns.sort(key=lambda c: position[c.source] >= position[comp.name])  # stable
-            n_fresh = sum(1 for c in conns if settings.algorithm == "gauss-seidel"
-                          and position[c.source] < position[comp.name])
+            n_fresh = sum(1 for c in conns if gauss_seidel and position[c.source] < position[comp.name])
             outs = comp.arrange([var for (name, var) in sources if name == comp.name])
             rec = comp.arrange(rec_by_comp[comp.name])
             a = len(self.columns)
             self.columns += [f"{comp.name}.{var}" for var in rec]
             buffer = np.zeros(len(outs))
             comp.bind([c.target_var for c in conns], outs, buffer, rec, self._stage[a:a + len(rec)])
-            self._out_buffers[comp.name] = buffer
-            self._out_signal_idx[comp.name] = np.array([self.signal_index[(comp.name, v)] for v in outs],
-                                                       dtype=np.intp)
             src = np.array([self.signal_index[(c.source, c.source_var)] for c in conns], dtype=np.intp)
             inputs = comp.input_values
-            self._plans[comp.name] = (comp, src, src[:n_fresh], src[n_fresh:], inputs[:n_fresh],
-                                      inputs[n_fresh:], n_fresh)
-
-        # -- events, sorted by step index then declaration order
-        self.events = []
-        for k, ev in enumerate(events or []):
-            step_index = round((ev.time - settings.start) / H)
-            if abs(settings.start + step_index * H - ev.time) > 1e-9 * max(1.0, abs(ev.time)):
-                raise ValueError(f"event at t = {ev.time:g} s is not on a macro-step boundary (H = {H:g} s)")
-            if not 0 <= step_index <= self.n_steps:
-                raise ValueError(f"event at t = {ev.time:g} s lies outside [{settings.start:g}, {settings.stop:g}] s")
-            self.events.append((step_index, k, ev))
-        self.events.sort(key=lambda item: (item[0], item[1]))
-        self.all_events = list(self.events)  # `events` is consumed while running
+            self._plans[comp.name] = StepPlan(
+                component=comp, multiple=settings.step_multiples.get(comp.name, 1), n_fresh=n_fresh,
+                fresh_sources=src[:n_fresh], stale_sources=src[n_fresh:], fresh_inputs=inputs[:n_fresh],
+                stale_inputs=inputs[n_fresh:], sources=src, inputs=inputs, do_step=comp.do_step,
+                read_outputs=comp.read_outputs,
+                output_signals=np.array([self.signal_index[(comp.name, v)] for v in outs], dtype=np.intp),
+                output_buffer=buffer)
+        self._stepping = [self._plans[name] for name in self.order]
+        self._jacobi_readers = [plan for plan in self._stepping if plan.component.name not in self.ft_order]
+        self._feedthrough_plan = [FeedthroughPlan(plan.component, plan.sources, plan.inputs, plan.component.evaluate,
+                                                  plan.output_signals, plan.output_buffer)
+                                  for plan in (self._plans[name] for name in self.ft_order)]
+        # (record, multiple): a multi-rate component is read only at its own communication points
+        self._recorders = [(c.record, settings.step_multiples.get(c.name, 1)) for c in self.components
+                           if rec_by_comp[c.name]]
+        self._weights = {(order, m): extrapolation_weights(order, m) for order in range(3)
+                         for m in {1, *[plan.multiple for plan in self._stepping]}}
+        self._gauss_seidel = gauss_seidel
+        self.events = structure.events  # sorted by step, then declaration order
+        self._next_event = 0
         self.rows_written = 0
-
-    def default_recorded(self) -> list[str]:
-        """Every input and output of every component, and the internal signals of Python blocks
-        (k̂_env, x_r, ...: cheap to read, and what one wants to see of a controller)."""
-        kinds = {True: ("input", "output", "local"), False: ("input", "output")}
-        return [f"{comp.name}.{name}" for comp in self.components
-                for name, spec in comp.variables.items() if spec.causality in kinds[not hasattr(comp, "description")]]
 
     # -- running --
 
@@ -269,39 +290,25 @@ class Execution:
         s = self.settings
         for comp in self.components:
             comp.initialize(s.start, s.stop, self.start_values.get(comp.name, {}))
-            self._publish(comp)
+            self._publish(self._plans[comp.name])
         self._evaluate_feedthrough(s.start)
 
-    def _publish(self, comp: Component) -> None:
-        self.outputs.put(self._out_signal_idx[comp.name], self._out_buffers[comp.name])
+    def _publish(self, plan: StepPlan) -> None:
+        self.outputs.put(plan.output_signals, plan.output_buffer)
 
     def _evaluate_feedthrough(self, time: float) -> None:
         take, put = self.outputs.take, self.outputs.put
-        for comp, src, inputs, evaluate, signal_idx, buffer in self._feedthrough_plan:
-            take(src, out=inputs)
+        for _, sources, inputs, evaluate, output_signals, output_buffer in self._feedthrough_plan:
+            take(sources, out=inputs)
             evaluate(time)
-            put(signal_idx, buffer)
+            put(output_signals, output_buffer)
 
     def run(self, progress=None) -> int:
         """Initialize and run all macro steps; returns the number of recorded rows.
         Raises SimulationFailed (the rows so far stay in self.record)."""
         s = self.settings
         H, t0, n = s.step, s.start, self.n_steps
-        gauss_seidel = s.algorithm == "gauss-seidel"
-        # everything the step loop touches, bound once: (component, step multiple, plan, methods)
-        self._stepping = [(comp, s.step_multiples.get(name, 1), plan[2], plan[3], plan[4], plan[5], plan[6],
-                           plan[1], comp.input_values, comp.do_step, comp.read_outputs,
-                           (self._out_signal_idx[name], self._out_buffers[name]))
-                          for name in self.order for comp, plan in [(self.by_name[name], self._plans[name])]]
-        self._weights = {(order, m): extrapolation_weights(order, m) for order in range(3)
-                         for m in {1, *[entry[1] for entry in self._stepping]}}
-        self._gauss_seidel = gauss_seidel
-        self.events = list(self.all_events)  # a second run replays every event
-        self._jacobi_readers = [entry for entry in self._stepping if entry[0].name not in self.ft_order]
-        self._recorders = [c.record for c in self.components if any(col.startswith(c.name + ".") for col in self.columns)]
-        self._feedthrough_plan = [(self.by_name[name], self._plans[name][1], self.by_name[name].input_values,
-                                   self.by_name[name].evaluate, self._out_signal_idx[name], self._out_buffers[name])
-                                  for name in self.ft_order]
+        self._next_event = 0  # a second run replays every event
         try:
             self.initialize()
             for k in range(n):
@@ -315,7 +322,7 @@ class Execution:
 
     def _macro_step(self, k: int, t: float, t_next: float, H: float) -> None:
         # 1. events at the macro-step boundary t_k
-        if self.events and self.events[0][0] == k:
+        if self._next_event < len(self.events) and self.events[self._next_event].step == k:
             self._apply_events(k, t)
         # 2. record the values at t_k
         if k % self.settings.decimation == 0:
@@ -332,9 +339,12 @@ class Execution:
         take_current, put = outputs.take, outputs.put
         take_stale = extrapolated.take if order else take_current
         last_m = 0
-        for (comp, m, src_fresh, src_stale, in_fresh, in_stale, n_fresh, src, inputs,
-             do_step, read_outputs, publish) in self._stepping:
-            if k % m:
+        for (_, m, n_fresh, fresh_sources, stale_sources, fresh_inputs, stale_inputs, sources, inputs,
+             do_step, read_outputs, output_signals, output_buffer) in self._stepping:
+            if k % m:  # multi-rate, inside its step: its outputs become known at the step's end
+                if self._gauss_seidel and (k + 1) % m == 0:
+                    read_outputs()
+                    put(output_signals, output_buffer)
                 continue
             if order and m != last_m:  # the mean of the extrapolation over this component's step of m*H
                 w0, w1, w2 = self._weights[(order, m)]
@@ -348,19 +358,19 @@ class Execution:
                 np.copyto(self._extrapolated_discrete, self._history_discrete[k % 3])  # sampled: held
                 last_m = m
             if n_fresh:
-                take_current(src_fresh, out=in_fresh)
-                take_stale(src_stale, out=in_stale)
+                take_current(fresh_sources, out=fresh_inputs)
+                take_stale(stale_sources, out=stale_inputs)
             else:
-                take_stale(src, out=inputs)
+                take_stale(sources, out=inputs)
             do_step(t, m * H)
-            if self._gauss_seidel:
+            if self._gauss_seidel and m == 1:
                 read_outputs()
-                put(*publish)
+                put(output_signals, output_buffer)
         if not self._gauss_seidel:
-            for entry in self._jacobi_readers:  # feed-through components are read in step 5
-                if k % entry[1] == 0:
-                    entry[10]()
-                    put(*entry[11])
+            for plan in self._jacobi_readers:  # feed-through components are read in step 5
+                if (k + 1) % plan.multiple == 0:
+                    plan.read_outputs()
+                    put(plan.output_signals, plan.output_buffer)
         # 5. direct feed-through at t_k+1, then the finiteness check
         self._evaluate_feedthrough(t_next)
         if not math.isfinite(np.dot(outputs, self._zero_probe)):
@@ -374,20 +384,23 @@ class Execution:
                              list(getattr(self.by_name[comp], "log_lines", [])))
 
     def _apply_events(self, k: int, t: float) -> None:
-        while self.events and self.events[0][0] == k:
-            _, _, ev = self.events.pop(0)
+        events = self.events
+        while self._next_event < len(events) and events[self._next_event].step == k:
+            ev = events[self._next_event]
+            self._next_event += 1
             self.by_name[ev.component].set_value(ev.variable, ev.value, t)
-        for comp in self.components:  # an event may change an output at once (stiffness_scale -> f)
-            if comp.name not in self.ft_order:
-                comp.read_outputs()
-                self._publish(comp)
+        for plan in self._stepping:  # an event may change an output at once (a gain, a scale)
+            if plan.component.name not in self.ft_order and k % plan.multiple == 0:
+                plan.read_outputs()
+                self._publish(plan)
         self._evaluate_feedthrough(t)
 
     def _record_row(self, k: int) -> None:
         if k % self.settings.decimation:
             return
-        for record in self._recorders:
-            record()
+        for record, multiple in self._recorders:
+            if k % multiple == 0:  # else its staged values (those of its last communication point) stay
+                record()
         np.copyto(self._record_rows[k // self.settings.decimation], self._stage)
         self.rows_written = k // self.settings.decimation + 1
 

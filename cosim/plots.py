@@ -1,104 +1,97 @@
-"""Figures of a run (PNG): contact force against the reference, blade position, motor voltage and
-current. Columns are found by role, as in cosim.metrics."""
+"""Figures on matplotlib :class:`~matplotlib.figure.Figure` objects with their own Agg canvas: no
+pyplot state, and the global backend is never changed (a notebook keeps its inline figures).
+Applications draw their figures with these helpers."""
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")  # files only, no display needed
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-FIGURES = {
-    "force.png": ("contact force", "N", [("cable", "f", "contact force f"), ("reference", "value", "reference f_r")]),
-    "position.png": ("blade position", "mm", [("gear", "x", "blade position x"), ("controller", "x_ref", "reference x_ref"),
-                                             ("controller", "x_d", "command x_d")]),
-    "voltage.png": ("motor voltage", "V", [("motor", "u", "voltage command u")]),
-    "current.png": ("motor current", "A", [("motor", "i", "armature current i")]),
-}
+MAX_AXES = 6  # one axis per unit; more units than this share the last axis
 
 
-def _force_and_reference(frame, roles):
-    force = frame[f"{roles['cable']}.f"].to_numpy()
-    ref_col = f"{roles['reference']}.value" if "reference" in roles else f"{roles.get('controller')}.f_ref"
-    reference = frame[ref_col].to_numpy() if ref_col in frame.columns else None
-    return force, reference
+def new_figure(width: float = 7.0, height: float = 3.2):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), constrained_layout=True)
+    FigureCanvasAgg(fig)
+    return fig
 
 
-def _tracking_figure(curves: dict, time, reference, path: Path, title: str) -> Path:
-    """Force response against the reference (top) and the tracking error (bottom), paper Figs. 6-9."""
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.5, 5.2), sharex=True, constrained_layout=True)
-    if reference is not None:
-        top.plot(time, reference, "k--", linewidth=1.0, label="reference f_r")
-    for label, force in curves.items():
-        top.plot(time, force, linewidth=1.1, label=label)
-        if reference is not None:
-            bottom.plot(time, force - reference, linewidth=1.0, label=label)
-    top.set_ylabel("contact force [N]")
-    bottom.set_ylabel("error f − f_r [N]")
-    bottom.set_xlabel("time [s]")
-    for ax in (top, bottom):
+def length_scale(unit: str, values) -> tuple[float, str]:
+    """(factor, unit) for readable axes: lengths in mm or µm."""
+    if unit != "m":
+        return 1.0, unit
+    magnitude = np.abs(np.asarray(values, dtype=float))
+    magnitude = magnitude[np.isfinite(magnitude)]
+    largest = float(magnitude.max()) if len(magnitude) else 0.0
+    if 0 < largest < 1e-6:
+        return 1e9, "nm"
+    if 0 < largest < 1e-3:
+        return 1e6, "µm"
+    if 0 < largest < 1.0:
+        return 1e3, "mm"
+    return 1.0, "m"
+
+
+def signals_figure(frame, columns: list[str], units: dict[str, str], title: str = ""):
+    """The columns against time, one axis per unit (lengths shown in mm or µm)."""
+    groups: dict[str, list[str]] = {}
+    for column in columns:
+        groups.setdefault(units.get(column, "1"), []).append(column)
+    keys = list(groups)
+    if len(keys) > MAX_AXES:  # the rest share the last axis
+        merged = [c for key in keys[MAX_AXES - 1:] for c in groups[key]]
+        groups = {**{key: groups[key] for key in keys[:MAX_AXES - 1]}, "mixed units": merged}
+    fig = new_figure(7.5, 1.2 + 1.9 * len(groups))
+    axes = np.atleast_1d(fig.subplots(len(groups), 1, sharex=True, squeeze=False)[:, 0])
+    time = frame.index.to_numpy()
+    for ax, (unit, cols) in zip(axes, groups.items()):
+        scale, shown = length_scale(unit, frame[cols].to_numpy()) if unit != "mixed units" else (1.0, unit)
+        for column in cols:
+            ax.plot(time, frame[column].to_numpy(dtype=float) * scale, linewidth=1.1, label=column)
+        ax.set_ylabel(f"[{shown}]")
         ax.grid(True, alpha=0.3)
-    top.legend(loc="best", fontsize=7, ncol=2)
-    top.set_title(title, fontsize=9)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+        ax.legend(loc="best", fontsize=7)
+    axes[-1].set_xlabel("time [s]")
+    if title:
+        axes[0].set_title(title, fontsize=9)
+    return fig
 
 
-def plot_comparison(frames: dict, roles: dict[str, str], folder: Path, title: str = "") -> list[Path]:
-    """comparison_force.png (every controller) and rls_vs_general.png (the paper's pair)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    if not frames:
-        return []
-    time = next(iter(frames.values())).index.to_numpy()
-    curves, reference = {}, None
-    for name, frame in frames.items():
-        if len(frame) != len(time):
-            continue  # a failed run: shorter; left out of the overlay
-        force, reference_k = _force_and_reference(frame, roles)
-        phase_col = f"{roles.get('controller')}.phase"
-        if phase_col in frame.columns:  # the error curve only where the force is controlled
-            force = np.where(frame[phase_col].to_numpy() == 1.0, force, np.nan)
-        curves[name] = force
-        reference = reference if reference is not None else reference_k
-    written = [_tracking_figure(curves, time, reference, folder / "comparison_force.png",
-                                title or "force tracking, every controller (nominal cable)")]
-    pair = {k: v for k, v in curves.items() if k in ("rls_impedance", "general_impedance")}
-    if len(pair) == 2:
-        written.append(_tracking_figure(pair, time, reference, folder / "rls_vs_general.png",
-                                        "RLS impedance against general impedance (nominal cable)"))
-    return written
+def line_figure(time, curves: dict, quantity: str, unit: str, title: str = ""):
+    """One axis: label -> values against time."""
+    fig = new_figure()
+    ax = fig.add_subplot()
+    values = [np.asarray(v, dtype=float) for v in curves.values()]
+    scale, shown = length_scale(unit, np.concatenate(values) if values else [])
+    for label, y in zip(curves, values):
+        ax.plot(time, y * scale, label=label, linewidth=1.2)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(f"{quantity} [{shown}]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    if title:
+        ax.set_title(title, fontsize=9)
+    return fig
 
 
-def plot_run(frame, roles: dict[str, str], folder: Path, title: str = "") -> list[Path]:
+def save(figures: dict, folder: Path, dpi: int = 110) -> list[Path]:
+    """Write file name -> Figure into `folder`; returns the paths."""
+    folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     written = []
-    time = frame.index.to_numpy()
-    for filename, (quantity, unit, lines) in FIGURES.items():
-        present = [(f"{roles[r]}.{v}", label) for r, v, label in lines
-                   if r in roles and f"{roles[r]}.{v}" in frame.columns]
-        if not present:
-            continue
-        fig, ax = plt.subplots(figsize=(7, 3.2), constrained_layout=True)
-        scale = 1e3 if unit == "mm" else 1.0
-        for column, label in present:
-            ax.plot(time, frame[column].to_numpy() * scale, label=label, linewidth=1.2)
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel(f"{quantity} [{unit}]")
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
-        if title:
-            ax.set_title(title, fontsize=9)
-        path = folder / filename
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+    for name, fig in figures.items():
+        path = folder / name
+        fig.savefig(path, dpi=dpi)
         written.append(path)
-    if "cable" in roles:
-        force, reference = _force_and_reference(frame, roles)
-        if reference is not None:
-            written.append(_tracking_figure({"contact force f": force}, time, reference,
-                                            folder / "force_tracking.png", title))
     return written
+
+
+def png_bytes(fig, dpi: int = 90) -> bytes:
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=dpi)
+    return buffer.getvalue()

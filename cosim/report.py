@@ -3,17 +3,17 @@ summary of a sweep folder (see :mod:`cosim.sweep`).
 
 For each swept parameter p the runs are grouped by p's value (by ten equal-width bins of p when it
 takes more than 25 values, as a random or Latin-hypercube design does); other swept parameters and
-the replicates are pooled within a group.
+the replicates are pooled within a group, the variants (if any) are kept apart.
 
-* success rate: successes / runs of the group with a 95 % Wilson interval; a run that failed or
-  could not be set up counts as no success;
-* every other metric: mean ± standard deviation over the group's successful runs (status ``ok``),
+* the outcome (the analysis's success metric, if it has one): successes / runs of the group with a
+  95 % Wilson interval; a run that failed or could not be set up counts as no success;
+* every other metric: mean ± standard deviation over the group's completed runs (status ``ok``),
   with each run as a dot.
 
 Written into ``SWEEP_DIR/report/`` (or ``-o``): ``<metric>__<parameter>.png`` for every numeric
-metric, ``overview__<parameter>.png`` (success rate, force RMSE, conductor damage, efficiency) and
-``report.md``, which is also printed. Figures are drawn on Agg canvases (no pyplot state), or onto
-the axes given to :func:`plot_metric` (a notebook).
+metric, ``overview__<parameter>.png`` (the analysis's key metrics) and ``report.md``, which is also
+printed; a sweep with variants gets the table of :func:`cosim.stats.variant_table` too. Figures are
+drawn on Agg canvases (no pyplot state), or onto the axes given to :func:`plot_metric` (a notebook).
 """
 
 from __future__ import annotations
@@ -26,40 +26,30 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-KEY_METRICS = ["success", "force_rmse_N", "conductor_damage_m", "efficiency_m_per_min"]
+from .plots import length_scale, new_figure
+
 MAX_GROUPS = 25
 BINS = 10
-LABELS = {
-    "success": "success rate",
-    "force_rmse_N": "force RMSE",
-    "conductor_damage_m": "conductor damage",
-    "efficiency_m_per_min": "efficiency",
-}
-SUFFIX_UNITS = [("_m_per_min", "m/min"), ("_pct", "%"), ("_Ns", "N·s"), ("_N", "N"), ("_V", "V"), ("_s", "s"),
-                ("_m", "m")]
+MAX_OVERVIEW = 4
 
 
-def metric_unit(metric: str) -> str:
-    for suffix, unit in SUFFIX_UNITS:
-        if metric.endswith(suffix):
-            return unit
-    return "1"
+def label(metric: str) -> str:
+    return metric.replace("_", " ") if ":" not in metric else metric
+
+
+def outcome_of(result) -> str | None:
+    return result.analysis.get("outcome")
+
+
+def key_metrics(result) -> list[str]:
+    """The overview's metrics: the outcome and the analysis's key metrics, else the first metrics."""
+    summary = result.summary
+    keys = [m for m in result.analysis.get("key_metrics", []) if m in summary or m == outcome_of(result)]
+    return keys or result.metrics[:MAX_OVERVIEW]
 
 
 def _display_scale(values, unit: str) -> tuple[float, str]:
-    """(factor, unit) for readable axes: lengths in mm or µm."""
-    if unit != "m":
-        return 1.0, unit
-    finite = np.abs(np.asarray(values, dtype=float))
-    finite = finite[np.isfinite(finite)]
-    largest = float(finite.max()) if len(finite) else 0.0
-    if 0 < largest < 1e-6:
-        return 1e9, "nm"
-    if 0 < largest < 1e-3:
-        return 1e6, "µm"
-    if 0 < largest < 1.0:
-        return 1e3, "mm"
-    return 1.0, "m"
+    return length_scale(unit, values)
 
 
 def _groups(x: pd.Series) -> tuple[pd.Series, bool]:
@@ -73,17 +63,18 @@ def _groups(x: pd.Series) -> tuple[pd.Series, bool]:
     return pd.Series(centres[index], index=x.index), True
 
 
-def metric_stats(summary: pd.DataFrame, metric: str, parameter: str) -> pd.DataFrame:
-    """One row per value (or bin) of `parameter`: runs, and for success the rate with its Wilson
-    interval, else the mean, std, min and max over the successful runs."""
-    from .compare import wilson_interval
+def metric_stats(summary: pd.DataFrame, metric: str, parameter: str, outcome: bool = False) -> pd.DataFrame:
+    """One row per value (or bin) of `parameter`: runs, and for an outcome the rate with its Wilson
+    interval, else the mean, std, min and max over the completed runs."""
+    from .stats import wilson_interval
 
     key, binned = _groups(summary[parameter])
     rows = []
     for value, group in summary.groupby(key, sort=True):
         row = {parameter: value, "runs": len(group)}
-        if metric == "success":
-            successes = int(np.nansum(group["success"].fillna(0.0).to_numpy() if "success" in group else 0))
+        if outcome:
+            successes = int(np.nansum(group[metric].where(group.status == "ok", 0.0).fillna(0.0).to_numpy()
+                                      if metric in group else 0))
             lo, hi = wilson_interval(successes, len(group))
             row.update(successes=successes, rate=successes / len(group), ci95_low=lo, ci95_high=hi)
         else:
@@ -98,58 +89,68 @@ def metric_stats(summary: pd.DataFrame, metric: str, parameter: str) -> pd.DataF
     return stats
 
 
-def plot_metric(summary: pd.DataFrame, metric: str, parameter: str, ax=None, parameter_unit: str = "1"):
-    """Draw `metric` against `parameter` onto `ax` (a new Agg figure when None); returns the axes."""
-    if ax is None:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
+def _unit(result, metric: str) -> str:
+    from .analysis import unit_of_metric
 
-        fig = Figure(figsize=(6.4, 4.2), constrained_layout=True)
-        FigureCanvasAgg(fig)
-        ax = fig.add_subplot()
-    stats = metric_stats(summary, metric, parameter)
-    px, punit = _display_scale(summary[parameter], parameter_unit)
-    x = stats[parameter].to_numpy(dtype=float) * px
-    if metric == "success":
-        rate = stats.rate.to_numpy()
-        ax.fill_between(x, stats.ci95_low, stats.ci95_high, alpha=0.25, step=None, label="95 % Wilson interval")
-        ax.plot(x, rate, "o-", label="success rate")
+    return unit_of_metric(metric, result.manifest.get("variable_units", {}))
+
+
+def _by_variant(summary: pd.DataFrame):
+    """(variant label, its rows) for each variant of the sweep, or one group for a plain sweep."""
+    if "variant" in summary and summary["variant"].nunique() > 1:
+        return [(str(v), group) for v, group in summary.groupby("variant", sort=False)]
+    return [("", summary)]
+
+
+def plot_metric(result, metric: str, parameter: str, ax=None):
+    """Draw `metric` of a SweepResult against `parameter` onto `ax` (a new Agg figure when None), one
+    curve per variant; returns the axes."""
+    if ax is None:
+        ax = new_figure(6.4, 4.2).add_subplot()
+    summary = result.summary
+    outcome = metric == outcome_of(result)
+    px, punit = _display_scale(summary[parameter], result.units.get(parameter, "1"))
+    binned = False
+    for variant, group in _by_variant(summary):
+        stats = metric_stats(group, metric, parameter, outcome=outcome)
+        binned = binned or stats.attrs.get("binned")
+        x = stats[parameter].to_numpy(dtype=float) * px
+        name = f"{variant}: " if variant else ""
+        if outcome:
+            ax.fill_between(x, stats.ci95_low, stats.ci95_high, alpha=0.2, label=f"{name}95 % Wilson interval")
+            ax.plot(x, stats.rate.to_numpy(), "o-", label=f"{name}{label(metric)} rate")
+            if not variant:
+                for xi, (_, r) in zip(x, stats.iterrows()):
+                    ax.annotate(f"{int(r.successes)}/{int(r.runs)}", (xi, r.rate), textcoords="offset points",
+                                xytext=(0, 6), ha="center", fontsize=7)
+        else:
+            my, yunit = _display_scale(summary.get(metric, pd.Series(dtype=float)), _unit(result, metric))
+            ok = group[group.status == "ok"]
+            if metric in ok and not variant:
+                ax.plot(ok[parameter].to_numpy(dtype=float) * px, ok[metric].to_numpy(dtype=float) * my, ".",
+                        color="0.6", markersize=4, label="runs")
+            ax.errorbar(x, stats["mean"] * my, yerr=stats["std"].fillna(0) * my, fmt="o-", capsize=3,
+                        label=f"{name}mean ± std")
+            ax.set_ylabel(f"{label(metric)} [{yunit}]")
+    if outcome:
         ax.set_ylim(-0.03, 1.12)
-        ax.set_ylabel("success rate (successes / runs)")
-        for xi, (_, r) in zip(x, stats.iterrows()):
-            ax.annotate(f"{int(r.successes)}/{int(r.runs)}", (xi, r.rate), textcoords="offset points", xytext=(0, 6),
-                        ha="center", fontsize=7)
-    else:
-        unit = metric_unit(metric)
-        my, yunit = _display_scale(summary.get(metric, pd.Series(dtype=float)), unit)
-        ok = summary[summary.status == "ok"]
-        if metric in ok:
-            ax.plot(ok[parameter].to_numpy(dtype=float) * px, ok[metric].to_numpy(dtype=float) * my, ".",
-                    color="0.6", markersize=4, label="runs")
-        ax.errorbar(x, stats["mean"] * my, yerr=stats["std"].fillna(0) * my, fmt="o-", capsize=3,
-                    label="mean ± std")
-        ax.set_ylabel(f"{LABELS.get(metric, metric)} [{yunit}]")
-    binned = " (binned)" if stats.attrs.get("binned") else ""
-    ax.set_xlabel(f"{parameter} [{punit}]{binned}")
-    ax.set_title(f"{LABELS.get(metric, metric)} against {parameter}", fontsize=10)
+        ax.set_ylabel(f"{label(metric)} rate (successes / runs)")
+    ax.set_xlabel(f"{parameter} [{punit}]{' (binned)' if binned else ''}")
+    ax.set_title(f"{label(metric)} against {parameter}", fontsize=10)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7)
     return ax
 
 
-def overview(summary: pd.DataFrame, parameter: str, parameter_unit: str = "1", axes=None):
-    """The four key metrics against `parameter` in a 2 x 2 grid; returns the figure."""
+def overview(result, parameter: str, axes=None):
+    """The key metrics of a SweepResult against `parameter` in a 2 x 2 grid; returns the figure."""
     if axes is None:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=(10, 7), constrained_layout=True)
-        FigureCanvasAgg(fig)
-        axes = fig.subplots(2, 2)
+        axes = new_figure(10, 7).subplots(2, 2)
     axes = np.asarray(axes).ravel()
-    for ax, metric in zip(axes, KEY_METRICS):
-        if metric in summary or metric == "success":
-            plot_metric(summary, metric, parameter, ax=ax, parameter_unit=parameter_unit)
+    metrics = key_metrics(result)
+    for k, ax in enumerate(axes):
+        if k < len(metrics):
+            plot_metric(result, metrics[k], parameter, ax=ax)
         else:
             ax.set_axis_off()
     return axes[0].figure
@@ -163,58 +164,91 @@ def _fmt(value: float, unit: str, scale: tuple[float, str] | None = None) -> str
     return f"{value * factor:.4g} {shown}" if shown != "1" else f"{value:.4g}"
 
 
+def variant_section(result) -> list[str]:
+    """The variants side by side (cosim.stats.variant_table) as Markdown lines."""
+    from .stats import variant_table
+
+    outcome = outcome_of(result)
+    metrics = [m for m in key_metrics(result) if m != outcome]
+    table = variant_table(result.summary, metrics, outcome)
+    reference = result.variants[0] if result.variants else ""
+    head = ["variant", "runs", "failed"] + ([f"{outcome} % (95 % CI)"] if outcome else []) + metrics + [
+        f"p {m} vs {reference}" for m in metrics]
+    lines = [f"## Variants (paired by design point; p: Wilcoxon signed-rank against {reference})", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for _, r in table.iterrows():
+        cells = [str(r.variant), str(r.runs), str(r.failed_runs)]
+        if outcome:
+            rate = r[f"{outcome}_rate"]
+            cells.append("—" if not math.isfinite(rate) else f"{100 * rate:.1f} ({100 * r[f'{outcome}_ci95_low']:.1f}–"
+                         f"{100 * r[f'{outcome}_ci95_high']:.1f})")
+        cells += [_fmt(r[m], _unit(result, m)) for m in metrics]
+        cells += ["—" if not math.isfinite(r[f"{m}_p_vs_{reference}"]) else f"{r[f'{m}_p_vs_{reference}']:.3g}"
+                  for m in metrics]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
 def summary_text(result) -> str:
     """The Markdown summary of a sweep (a cosim.sweep.SweepResult)."""
     summary, manifest, units = result.summary, result.manifest, result.units
+    outcome = outcome_of(result)
     counts = summary.status.value_counts().to_dict() if len(summary) else {}
     lines = [f"# Sweep report: {manifest.get('title') or result.folder.name}", ""]
+    variants = f", {len(result.variants)} variants" if result.variants else ""
     lines.append(f"{len(summary)} of {result.total} runs in `{result.folder}` ("
                  + ", ".join(f"{counts.get(s, 0)} {s}" for s in ("ok", "failed", "error")) + f"); scenario "
                  f"`{manifest.get('scenario_file')}`, {manifest.get('kind')} design over "
-                 f"{', '.join(result.parameters)} with {manifest.get('replicates')} replicate(s).")
+                 f"{', '.join(result.parameters) or 'no parameter'} with {manifest.get('replicates')} replicate(s)"
+                 f"{variants}.")
     if len(summary) < (result.total or 0):
         lines.append(f"**Incomplete**: {result.total - len(summary)} runs missing (resume the sweep).")
     lines.append("")
+    if result.variants and len(summary):
+        lines += variant_section(result)
     for parameter in result.parameters:
         unit = units.get(parameter, "1")
         factor, shown = _display_scale(summary[parameter], unit)
-        stats = metric_stats(summary, "success", parameter)
-        lines += [f"## Success rate against {parameter}", "",
-                  f"| {parameter} [{shown}] | runs | successes | rate | 95 % CI |", "|---|---|---|---|---|"]
-        for _, r in stats.iterrows():
-            lines.append(f"| {r[parameter] * factor:.4g} | {int(r.runs)} | {int(r.successes)} | {r.rate:.0%} | "
-                         f"{r.ci95_low:.0%}–{r.ci95_high:.0%} |")
-        clean = stats[stats.rate == 1.0][parameter]
-        if len(clean) == len(stats) and len(stats):
-            lines.append(f"\nEvery run succeeded over {parameter} = {stats[parameter].min() * factor:.4g}–"
-                         f"{stats[parameter].max() * factor:.4g} {shown}.")
-        elif len(clean):
-            lines.append(f"\nEvery run succeeded at {parameter} = "
-                         + ", ".join(f"{v * factor:.4g}" for v in clean) + f" {shown}; "
-                         f"{(stats.rate < 1).sum()} of {len(stats)} values had failures.")
+        if outcome:
+            stats = metric_stats(summary, outcome, parameter, outcome=True)
+            lines += [f"## {label(outcome).capitalize()} rate against {parameter}", "",
+                      f"| {parameter} [{shown}] | runs | successes | rate | 95 % CI |", "|---|---|---|---|---|"]
+            for _, r in stats.iterrows():
+                lines.append(f"| {r[parameter] * factor:.4g} | {int(r.runs)} | {int(r.successes)} | {r.rate:.0%} | "
+                             f"{r.ci95_low:.0%}–{r.ci95_high:.0%} |")
+            clean = stats[stats.rate == 1.0][parameter]
+            if len(clean) == len(stats) and len(stats):
+                lines.append(f"\nEvery run succeeded over {parameter} = {stats[parameter].min() * factor:.4g}–"
+                             f"{stats[parameter].max() * factor:.4g} {shown}.")
+            elif len(clean):
+                lines.append(f"\nEvery run succeeded at {parameter} = "
+                             + ", ".join(f"{v * factor:.4g}" for v in clean) + f" {shown}; "
+                             f"{(stats.rate < 1).sum()} of {len(stats)} values had failures.")
+            else:
+                lines.append(f"\nNo value of {parameter} succeeded in every run.")
         else:
-            lines.append(f"\nNo value of {parameter} succeeded in every run.")
-        for metric in KEY_METRICS[1:]:
-            if metric not in summary:
+            lines += [f"## Against {parameter}", ""]
+        for metric in key_metrics(result):
+            if metric == outcome or metric not in summary:
                 continue
             m = metric_stats(summary, metric, parameter)
-            unit_m = metric_unit(metric)
-            best = m.loc[m["mean"].idxmin()] if m["mean"].notna().any() else None
-            worst = m.loc[m["mean"].idxmax()] if m["mean"].notna().any() else None
-            if best is not None:
+            unit_m = _unit(result, metric)
+            if m["mean"].notna().any():
+                best, worst = m.loc[m["mean"].idxmin()], m.loc[m["mean"].idxmax()]
                 scale = _display_scale(summary[metric], unit_m)
-                lines.append(f"- {LABELS[metric]}: mean {_fmt(m['mean'].min(), unit_m, scale)} at "
+                lines.append(f"- {label(metric)}: mean {_fmt(m['mean'].min(), unit_m, scale)} at "
                              f"{best[parameter] * factor:.4g} {shown} to {_fmt(m['mean'].max(), unit_m, scale)} at "
                              f"{worst[parameter] * factor:.4g} {shown}")
         lines.append("")
     ok = summary[summary.status == "ok"]
     metrics = [m for m in result.metrics if m in ok]
     if metrics:
-        lines += ["## Metrics over the successful runs", "", "| metric | mean | std | min | max |", "|---|---|---|---|---|"]
+        lines += ["## Metrics over the completed runs", "", "| metric | mean | std | min | max |",
+                  "|---|---|---|---|---|"]
         for metric in metrics:
             values = ok[metric].astype(float)
             values = values[np.isfinite(values)]
-            unit = metric_unit(metric)
+            unit = _unit(result, metric)
             scale = _display_scale(values, unit)
             lines.append(f"| {metric} | " + " | ".join(_fmt(v, unit, scale) for v in (
                 values.mean(), values.std(), values.min(), values.max())) + " |")
@@ -225,8 +259,9 @@ def summary_text(result) -> str:
         for _, row in bad.head(20).iterrows():
             params = ", ".join(f"{p} = {row[p]:.6g}" if isinstance(row[p], float) else f"{p} = {row[p]}"
                                for p in result.parameters)
+            variant = f"variant {row.variant}; " if "variant" in row and row.variant else ""
             first = row.error.splitlines()[0] if row.error else ""
-            lines.append(f"- `{row.run_id}` ({row.status}; {params}; replicate {row.replicate}): {first}")
+            lines.append(f"- `{row.run_id}` ({row.status}; {variant}{params}; replicate {row.replicate}): {first}")
         if len(bad) > 20:
             lines.append(f"- … and {len(bad) - 20} more (summary.csv)")
         lines.append("")
@@ -237,6 +272,10 @@ def summary_text(result) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _file_name(metric: str) -> str:
+    return metric.replace(":", "-")
+
+
 def report(folder: str | Path, output: str | Path | None = None, metrics: list[str] | None = None):
     """Write the figures and report.md of a sweep folder; returns (text, files)."""
     from .sweep import SweepResult
@@ -245,19 +284,19 @@ def report(folder: str | Path, output: str | Path | None = None, metrics: list[s
     out = Path(output) if output is not None else result.folder / "report"
     out.mkdir(parents=True, exist_ok=True)
     summary = result.summary
+    outcome = outcome_of(result)
     files = []
     if len(summary):
-        chosen = metrics or (["success"] + [m for m in result.metrics if m != "success"])
+        chosen = metrics or ([outcome] if outcome else []) + [m for m in result.metrics if m != outcome]
         for parameter in result.parameters:
-            unit = result.units.get(parameter, "1")
             for metric in chosen:
-                if metric != "success" and metric not in summary:
+                if metric != outcome and metric not in summary:
                     continue
-                ax = plot_metric(summary, metric, parameter, parameter_unit=unit)
-                path = out / f"{metric}__{parameter}.png"
+                ax = plot_metric(result, metric, parameter)
+                path = out / f"{_file_name(metric)}__{parameter}.png"
                 ax.figure.savefig(path, dpi=110)
                 files.append(path)
-            fig = overview(summary, parameter, unit)
+            fig = overview(result, parameter)
             fig.suptitle(result.manifest.get("title") or "", fontsize=11)
             path = out / f"overview__{parameter}.png"
             fig.savefig(path, dpi=110)

@@ -1,6 +1,6 @@
-"""Result of a run: a pandas frame indexed by time, the metrics, the scenario; written to disk as
-Parquet (or CSV) plus a metadata JSON. Only files of the names below are written; nothing else in the
-output folder is touched."""
+"""Result of a run: a pandas frame indexed by time, the metrics, the structure it ran; written to disk
+as Parquet (or CSV) plus a metadata JSON. Only files of the names below (and the figures) are
+written; nothing else in the output folder is touched."""
 
 from __future__ import annotations
 
@@ -22,18 +22,22 @@ METADATA_FILE = "metadata.json"
 class Result:
     frame: pd.DataFrame  # index 'time' [s], columns 'component.variable', units in frame.attrs['units']
     metrics: dict
-    scenario: object  # cosim.scenario.Scenario
+    structure: object = None  # the cosim.structure.SystemStructure that ran (None when read back)
     status: str = "ok"  # or "failed"
     error: str | None = None
     wall_time: float = 0.0  # [s]
     files: list[Path] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
-    roles: dict[str, str] = field(default_factory=dict)  # role (motor, gear, cable, ...) -> component
     folder: Path | None = None
+    metadata: dict = field(default_factory=dict)  # what metadata.json holds (a result read back)
 
     @property
     def ok(self) -> bool:
         return self.status == "ok"
+
+    @property
+    def scenario(self):
+        return self.structure.scenario if self.structure is not None else None
 
     @property
     def units(self) -> dict[str, str]:
@@ -47,6 +51,61 @@ class Result:
     def real_time_factor(self) -> float:
         """Simulated seconds per wall-clock second."""
         return self.simulated_time / self.wall_time if self.wall_time > 0 else float("inf")
+
+    @property
+    def title(self) -> str:
+        if self.structure is not None:
+            return self.structure.title
+        return str(self.metadata.get("title") or (self.folder.name if self.folder else "run"))
+
+    def analysis(self):
+        """The analysis of the scenario (a generic one for a result read back)."""
+        from .analysis import GenericAnalysis, find_analysis
+
+        if self.structure is None:
+            return None
+        cls, _ = find_analysis(self.structure.analysis.kind)
+        return (cls or GenericAnalysis)(self.structure)
+
+    def figures(self) -> dict:
+        """File name -> matplotlib Figure of this run (the analysis's figures)."""
+        if not len(self.frame):
+            return {}
+        analysis = self.analysis()
+        if analysis is None:  # read back without its structure: the recorded signals by component
+            from .plots import signals_figure
+
+            by_component: dict[str, list[str]] = {}
+            for column in self.frame.columns:
+                by_component.setdefault(column.partition(".")[0], []).append(column)
+            return {f"{name}.png": signals_figure(self.frame, cols, self.units, name)
+                    for name, cols in by_component.items()}
+        return analysis.figures(self.frame, self.title)
+
+    def summary_text(self) -> str:
+        lines = [f"**{self.title}** — status {self.status}, {self.simulated_time:.4g} s simulated in "
+                 f"{len(self.frame)} rows, wall time {self.wall_time:.3f} s"]
+        if self.error:
+            lines.append(f"\n```\n{self.error}\n```")
+        if self.metrics:
+            lines += ["", "| metric | value |", "|---|---|"]
+            lines += [f"| {key} | {value:.6g} |" if isinstance(value, float) else f"| {key} | {value} |"
+                      for key, value in self.metrics.items()]
+        return "\n".join(lines)
+
+    def _ipython_display_(self):
+        """In Jupyter: the metrics and the run's figures, inline."""
+        from IPython.display import Image, Markdown, display
+
+        from .plots import png_bytes
+
+        display(Markdown(self.summary_text()))
+        for fig in self.figures().values():
+            display(Image(data=png_bytes(fig), format="png"))
+
+    def __repr__(self):
+        return (f"<Result {self.title!r}: {self.status}, {len(self.frame)} rows x {len(self.frame.columns)} columns, "
+                f"{len(self.metrics)} metrics>")
 
 
 def make_frame(times, values, columns, units: dict[str, str]) -> pd.DataFrame:
@@ -69,7 +128,7 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
-def write(result: Result, folder: Path, fmt: str = "parquet", fmus: dict[str, Path] | None = None) -> list[Path]:
+def write(result: Result, folder: Path, fmt: str = "parquet") -> list[Path]:
     """Write the frame and the metadata into `folder`; returns the files written."""
     folder.mkdir(parents=True, exist_ok=True)
     frame_file = folder / FRAME_FILES[fmt]
@@ -77,15 +136,19 @@ def write(result: Result, folder: Path, fmt: str = "parquet", fmus: dict[str, Pa
         result.frame.to_parquet(frame_file)
     else:
         result.frame.to_csv(frame_file)
-    scenario = result.scenario
+    structure = result.structure
+    scenario = structure.scenario
+    fmus = {c.name: c.model.path for c in structure.components.values() if c.kind == "fmu"}
     meta = {
         "status": result.status,
         "error": result.error,
+        "title": structure.title,
         "scenario_file": str(scenario.path) if scenario.path else None,
         "scenario_hash": scenario.hash,
         "scenario_text": scenario.text,
-        "overrides": {k: v for k, v in scenario.overrides.items()},
-        "fmus": {name: {"path": str(path), "sha256": file_hash(path)} for name, path in (fmus or {}).items()},
+        "overrides": dict(scenario.overrides),
+        "analysis": {"kind": structure.analysis.kind, "signals": structure.analysis.signals},
+        "fmus": {name: {"path": str(path), "sha256": file_hash(path)} for name, path in fmus.items()},
         "versions": package_versions(),
         "wall_time_s": result.wall_time,
         "simulated_time_s": result.simulated_time,
@@ -106,7 +169,7 @@ def _json_default(value):
         return str(value)
 
 
-def read(folder: str | Path) -> pd.DataFrame:
+def read_frame(folder: str | Path) -> pd.DataFrame:
     """The result frame of a run folder, with its units in `.attrs`."""
     folder = Path(folder)
     meta = json.loads((folder / METADATA_FILE).read_text())
@@ -116,3 +179,12 @@ def read(folder: str | Path) -> pd.DataFrame:
         frame = pd.read_csv(folder / FRAME_FILES["csv"], index_col="time")
     frame.attrs["units"] = meta.get("units", {})
     return frame
+
+
+def read_run(folder: str | Path) -> Result:
+    """A written run folder back as a Result (frame, metrics, status and the metadata)."""
+    folder = Path(folder)
+    meta = json.loads((folder / METADATA_FILE).read_text())
+    return Result(frame=read_frame(folder), metrics=dict(meta.get("metrics", {})), status=meta.get("status", "ok"),
+                  error=meta.get("error"), wall_time=float(meta.get("wall_time_s", 0.0)),
+                  warnings=list(meta.get("warnings", [])), folder=folder, metadata=meta)

@@ -2,7 +2,9 @@
 
 Both look the same to the master (:class:`Component`): named variables with units, a list of
 inputs and outputs bound to numpy buffers the master owns, ``evaluate`` at a communication point
-(direct feed-through), ``do_step`` over a macro step and ``record``.
+(direct feed-through), ``do_step`` over a macro step and ``record``. A slave is made from a model
+description (:mod:`cosim.descriptions`) that the system structure has already read and checked:
+making it extracts the FMU and instantiates it, which only an execution does.
 
 An :class:`FMUSlave` calls the FMI functions directly through ctypes with value-reference and
 value buffers allocated once in :meth:`FMUSlave.bind`; the step loop builds no list, dict or ctypes
@@ -15,27 +17,13 @@ import ctypes
 import shutil
 import tempfile
 from collections import deque
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from .descriptions import ModelDescription, VariableSpec
+
 FMI_STATUS = {0: "fmi2OK", 1: "fmi2Warning", 2: "fmi2Discard", 3: "fmi2Error", 4: "fmi2Fatal", 5: "fmi2Pending"}
-
-
-@dataclass(frozen=True)
-class VariableSpec:
-    """What the master needs to know of one variable of a component."""
-
-    name: str
-    causality: str  # parameter, calculatedParameter, input, output, local
-    type: str  # Real, Integer, Boolean
-    unit: str = "1"
-    description: str = ""
-    variability: str = "continuous"
-    start: float | None = None
-    min: float | None = None
-    max: float | None = None
 
 
 class ComponentError(RuntimeError):
@@ -109,46 +97,39 @@ class FMUSlave(Component):
 
     LOG_LINES = 20
 
-    def __init__(self, name: str, path: str | Path):
-        from fmpy import extract, read_model_description
+    def __init__(self, name: str, model: ModelDescription):
+        from fmpy import extract
         from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
         self.name = name
-        self.path = Path(path)
-        self.description = read_model_description(str(self.path))
-        if self.description.coSimulation is None:
-            raise ValueError(f"{self.path}: not a Co-Simulation FMU (no <CoSimulation> element)")
-        if self.description.fmiVersion != "2.0":
-            raise ValueError(f"{self.path}: FMI {self.description.fmiVersion}; cosim runs FMI 2.0 FMUs")
-        self._scalar = {v.name: v for v in self.description.modelVariables}
-        self.variables = {
-            v.name: VariableSpec(
-                name=v.name, causality=v.causality, type=v.type, unit=(v.unit or (v.declaredType.unit if
-                v.declaredType is not None else None) or "1"), description=v.description or "",
-                variability=v.variability, start=_as_float(v.start), min=_as_float(v.min), max=_as_float(v.max))
-            for v in self.description.modelVariables
-        }
-        self.feedthrough = {}
-        for unknown in self.description.outputs:
-            deps = unknown.dependencies
-            # no dependencies attribute means "depends on everything" (FMI 2.0, 2.2.8)
-            inputs = [d.name for d in deps if d.causality == "input"] if deps is not None else [
-                v.name for v in self.description.modelVariables if v.causality == "input"]
-            self.feedthrough[unknown.variable.name] = tuple(inputs)
+        self.model = model
+        self.path = Path(model.path)
+        self.variables: dict[str, VariableSpec] = model.variables
+        self.feedthrough = dict(model.feedthrough)
+        md = model.fmi
+        self._scalar = {v.name: v for v in md.modelVariables}
         self.log_lines: deque[str] = deque(maxlen=self.LOG_LINES)
+        self._initialized = False
+        self._closed = True  # until instantiated
         self._unzipdir = tempfile.mkdtemp(prefix=f"cosim-{name}-")
-        extract(str(self.path), self._unzipdir)
+        try:
+            extract(str(self.path), self._unzipdir)
 
-        def logger(env, instance_name, status, category, message):
-            text = message.decode("utf-8", "replace") if message else ""
-            self.log_lines.append(f"[{FMI_STATUS.get(status, status)}] {text}")
+            def logger(env, instance_name, status, category, message):
+                text = message.decode("utf-8", "replace") if message else ""
+                self.log_lines.append(f"[{FMI_STATUS.get(status, status)}] {text}")
 
-        self._logger = fmi2CallbackLoggerTYPE(logger)  # must outlive the instance
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = self._logger
-        self._fmu = FMU2Slave(guid=self.description.guid, unzipDirectory=self._unzipdir,
-                              modelIdentifier=self.description.coSimulation.modelIdentifier, instanceName=name)
-        self._fmu.instantiate(callbacks=self._callbacks)
+            self._logger = fmi2CallbackLoggerTYPE(logger)  # must outlive the instance
+            self._callbacks = fmi2CallbackFunctions()
+            self._callbacks.logger = self._logger
+            self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzipdir,
+                                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+            self._fmu.instantiate(callbacks=self._callbacks)
+        except Exception as exc:
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            raise ComponentError(name, 0.0, "fmi2Instantiate failed", f"{self.path}: {exc}",
+                                 list(self.log_lines)) from exc
+        self._closed = False
         self._component = self._fmu.component
         dll = self._fmu.dll
         # raw FMI functions (fmpy has set their argtypes): called without any per-call conversion
@@ -156,8 +137,6 @@ class FMUSlave(Component):
         self._get_real = dll.fmi2GetReal
         self._get_integer = dll.fmi2GetInteger
         self._do_step = dll.fmi2DoStep
-        self._initialized = False
-        self._closed = False
 
     # -- set-up (not in the hot loop) --
 
@@ -286,7 +265,7 @@ class FMUSlave(Component):
             self._initialized = False
         self.log_lines.clear()
 
-    keep_open = False  # True for slaves a sweep worker reuses across runs (see cosim.scenario.SlaveCache)
+    keep_open = False  # True for slaves a sweep worker reuses across runs (see SlaveCache)
 
     def close(self):
         if self.keep_open:  # reused for the next run: terminate and reset, do not free
@@ -307,14 +286,28 @@ class FMUSlave(Component):
             shutil.rmtree(self._unzipdir, ignore_errors=True)
 
 
-def _as_float(value):
-    if value is None:
-        return None
-    if isinstance(value, str):
-        if value in ("true", "false"):
-            return 1.0 if value == "true" else 0.0
-        try:
-            return float(value)
-        except ValueError:
-            return None
-    return float(value)
+class SlaveCache:
+    """FMU instances kept across runs (a sweep worker): each (FMU file, component name) is extracted
+    and instantiated once, then fmi2Reset between runs. Free them with :meth:`close`."""
+
+    def __init__(self):
+        self._slaves: dict[tuple[str, str], FMUSlave] = {}
+
+    def get(self, name: str, model: ModelDescription) -> FMUSlave:
+        key = (str(Path(model.path).resolve()), name)
+        slave = self._slaves.get(key)
+        if slave is None:
+            slave = FMUSlave(name, model)
+            slave.keep_open = True
+            self._slaves[key] = slave
+        else:
+            slave.reset()
+        return slave
+
+    def __len__(self):
+        return len(self._slaves)
+
+    def close(self):
+        for slave in self._slaves.values():
+            slave.free()
+        self._slaves.clear()

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Regenerates docs/paper/: the tables and figures shown in the README's "Reproducing the paper".
-# About 6 minutes on 2 cores. Every number in docs/paper/ comes from this script's runs.
+# Every number in docs/paper/ comes from this script's runs. `cosim compare` runs each comparison as a
+# sweep on a process pool of all cores (--workers/-j, or --dask, to choose otherwise).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 COSIM=${COSIM:-.venv/bin/cosim}
@@ -8,7 +9,7 @@ N=${N:-20}
 out=docs/paper
 mkdir -p "$out"
 for s in constant_force_stiffness_jump sine_force_stiffness_jump ramp_force_stiffness_jump full_operation; do
-    "$COSIM" compare "scenarios/$s.toml" -n "$N" -q -o "results/paper/$s" > /dev/null
+    "$COSIM" compare "scenarios/$s.toml" -n "$N" -q --overwrite -o "results/paper/$s" > /dev/null
     cp "results/paper/$s/table.md" "$out/${s}_table.md"
     cp "results/paper/$s/rls_vs_general.png" "$out/${s}_rls_vs_general.png"
     cp "results/paper/$s/comparison_force.png" "$out/${s}_all_controllers.png"

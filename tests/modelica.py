@@ -3,13 +3,10 @@ open-source Modelica compiler), and the error measure every FMU-versus-reference
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import rumoca
 
-MODELS_SRC = Path(__file__).resolve().parent.parent / "models_src"
-MODEL_FOLDERS = ["servo_motor", "gear_train", "cable_plant"]
+from cosim.fmu_build import MODELS_SRC, model_folders
 
 
 def simulate_modelica(harness: str, model: str, stop_time: float, dt: float,
@@ -17,7 +14,7 @@ def simulate_modelica(harness: str, model: str, stop_time: float, dt: float,
     """Simulate a small harness model (Modelica source text) that instantiates the models of
     models_src/ with constant inputs (rumoca takes inputs only as bindings). Returns the time grid
     as 'time' and every variable by its dotted name."""
-    roots = [str(MODELS_SRC)] + [str(MODELS_SRC / folder) for folder in MODEL_FOLDERS]
+    roots = [str(MODELS_SRC)] + [str(folder) for folder in model_folders().values()]
     session = rumoca.Session(roots=roots)
     compiled = session.loads(harness, model=model)
     result = compiled.simulate((0.0, stop_time), dt=dt, config=rumoca.SimConfig(rtol=rtol, atol=atol))

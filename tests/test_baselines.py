@@ -1,4 +1,4 @@
-"""The baseline force controllers of the paper's Table 2 (cosim.baselines) on the paper's scenarios:
+"""The baseline force controllers of the paper's Table 2 (cosim.wirestripper.baselines) on the paper's scenarios:
 no numerical failure, force tracking before and after the tenfold stiffness jump, online adaptation,
 seeded sensor noise."""
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import cosim
-import cosim.baselines  # noqa: F401  (registers the baseline blocks)
+import cosim.wirestripper  # noqa: F401  (registers the baseline blocks)
 from cosim.blocks import BLOCKS
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"

@@ -2,15 +2,15 @@
 independently of the model code (series springs, the stiffness jump, Eq. 9 bending stiffness)."""
 
 import math
-import shutil
-import tempfile
+import re
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description, simulate_fmu
-from fmpy.fmi2 import FMU2Slave
+from fmpy import simulate_fmu
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import fmi2Error
 
-from conftest import fmu, initialization_errors
+from conftest import fmu
 from modelica import max_relative_error, simulate_modelica
 
 # DESIGN.md rows: conductor ACSR 150/20 (paper Table 1), insulation/conductor contact, insulation cutting
@@ -46,66 +46,6 @@ def unevenness_shape(s, seed=1, wavelength=0.8e-3):
 def harness(x, v, **params):
     mods = ", ".join([f"x = {x!r}", f"v = {v!r}"] + [f"{k} = {val!r}" for k, val in params.items()])
     return f"model CableHarness CablePlant plant({mods}); end CableHarness;"
-
-
-class Slave:
-    """A CablePlant instance driven step by step through fmpy's FMU2Slave (for tunable parameters)."""
-
-    def __init__(self, start_values=None):
-        self.path = fmu("CablePlant")
-        self.md = read_model_description(self.path)
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.types = {v.name: v.type for v in self.md.modelVariables}
-        self.dir = extract(self.path, unzipdir=tempfile.mkdtemp(prefix="cable-"))
-        self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
-                           modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="cable")
-        self.s.instantiate()
-        self.s.setupExperiment(startTime=0.0)
-        self.s.enterInitializationMode()
-        for name, value in (start_values or {}).items():
-            self.set(name, value)
-        self.s.exitInitializationMode()
-        self.t = 0.0
-
-    def set(self, name, value):
-        kind = self.types[name]
-        if kind == "Real":
-            self.s.setReal([self.vr[name]], [float(value)])
-        elif kind == "Integer":
-            self.s.setInteger([self.vr[name]], [int(value)])
-        else:
-            self.s.setBoolean([self.vr[name]], [bool(value)])
-
-    def get(self, name):
-        kind = self.types[name]
-        if kind == "Real":
-            return self.s.getReal([self.vr[name]])[0]
-        if kind == "Integer":
-            return self.s.getInteger([self.vr[name]])[0]
-        return self.s.getBoolean([self.vr[name]])[0]
-
-    def step(self, h, n=1):
-        for _ in range(n):
-            self.s.doStep(currentCommunicationPoint=self.t, communicationStepSize=h)
-            self.t += h
-
-    def close(self):
-        self.s.terminate()
-        self.s.freeInstance()
-        shutil.rmtree(self.dir, ignore_errors=True)
-
-
-@pytest.fixture
-def slave():
-    made = []
-
-    def make(**start_values):
-        made.append(Slave(start_values))
-        return made[-1]
-
-    yield make
-    for s in made:
-        s.close()
 
 
 # ---- FMU (fmpy.simulate_fmu) against the Modelica specification (rumoca) -----------------------------
@@ -154,10 +94,10 @@ def test_matches_modelica(case):
 
 # ---- physics checks independent of the model code -----------------------------------------------------
 
-def test_series_spring_force(slave):
+def test_series_spring_force(fmu_instance):
     span, delta = 0.05, 1e-3
     k_bend = 3 * bending_stiffness() / span**3
-    s = slave(x=GAP + delta, span=span, cutting=False, unevenness_amplitude=0.0)
+    s = fmu_instance("CablePlant", x=GAP + delta, span=span, cutting=False, unevenness_amplitude=0.0)
     k_series = K_INS * k_bend / (K_INS + k_bend)
     assert s.get("k_bend") == pytest.approx(k_bend, rel=1e-12)
     assert s.get("f") == pytest.approx(k_series * delta, rel=1e-12)
@@ -171,12 +111,12 @@ def test_series_spring_force(slave):
     s.set("x", 0.9 * GAP)
     assert s.get("f") == 0.0 and s.get("layer") == 0
     # default unevenness: the stiffness is multiplied by 1 + 0.05 n(x - gap)
-    s2 = slave(x=GAP + delta, span=0.0, cutting=False)
+    s2 = fmu_instance("CablePlant", x=GAP + delta, span=0.0, cutting=False)
     assert s2.get("f") == pytest.approx(K_INS * (1 + 0.05 * unevenness_shape(delta)) * delta, rel=1e-12)
 
 
-def test_stiffness_jump_at_the_conductor(slave):
-    s = slave(cutting=False, span=0.0, unevenness_amplitude=0.0)
+def test_stiffness_jump_at_the_conductor(fmu_instance):
+    s = fmu_instance("CablePlant", cutting=False, span=0.0, unevenness_amplitude=0.0)
     x_c, h = GAP + T_INS, 1e-6
     force = {}
     for x in (x_c - h, x_c, x_c + h):
@@ -196,8 +136,8 @@ def test_stiffness_jump_at_the_conductor(slave):
 
 
 @pytest.mark.parametrize("thickness, span", [(3.3e-3, 10e-3), (2.5e-3, 0.2)])
-def test_bending_stiffness_eq9(slave, thickness, span):
-    s = slave(insulation_thickness=thickness, span=span)
+def test_bending_stiffness_eq9(fmu_instance, thickness, span):
+    s = fmu_instance("CablePlant", insulation_thickness=thickness, span=span)
     ei = bending_stiffness(thickness)
     assert s.get("EI") == pytest.approx(ei, rel=1e-12)
     assert s.get("k_bend") == pytest.approx(3 * ei / span**3, rel=1e-12)
@@ -205,18 +145,19 @@ def test_bending_stiffness_eq9(slave, thickness, span):
     assert 150.0 < s.get("EI") < 200.0
 
 
-def test_default_span_bending_is_small_and_span_zero_is_rigid(slave):
+def test_default_span_bending_is_small_and_span_zero_is_rigid(fmu_instance):
     x = GAP + T_INS + 20e-6
-    rigid = slave(x=x, span=0.0, cutting=False, unevenness_amplitude=0.0)
-    default = slave(x=x, cutting=False, unevenness_amplitude=0.0)
+    rigid = fmu_instance("CablePlant", x=x, span=0.0, cutting=False, unevenness_amplitude=0.0)
+    default = fmu_instance("CablePlant", x=x, cutting=False, unevenness_amplitude=0.0)
     f_rigid = K_INS * T_INS + K_COND * 20e-6
     assert rigid.get("f") == pytest.approx(f_rigid, rel=1e-12)
     assert rigid.get("bending_deflection") == 0.0
     assert 0.98 * f_rigid < default.get("f") < f_rigid  # 10 mm span: about 1 % softer at the conductor
 
 
-def test_stiffness_scale_step_scales_force_at_once(slave):
-    s = slave(x=GAP + 1e-3, cutting=False, span=0.0)   # rigid: f proportional to the local stiffness
+def test_stiffness_scale_step_scales_force_at_once(fmu_instance):
+    # rigid: f proportional to the local stiffness
+    s = fmu_instance("CablePlant", x=GAP + 1e-3, cutting=False, span=0.0)
     s.step(1e-3, 10)
     f0 = s.get("f")
     s.set("stiffness_scale", 10.0)
@@ -225,14 +166,19 @@ def test_stiffness_scale_step_scales_force_at_once(slave):
     assert s.get("f") == pytest.approx(10.0 * f0, rel=1e-12)
     s.set("stiffness_scale", 1.0)
     assert s.get("f") == pytest.approx(f0, rel=1e-12)
-    with pytest.raises(Exception):
-        s.set("k_insulation", 1e5)   # a fixed parameter cannot change during the run
-    with pytest.raises(Exception):
-        s.set("stiffness_scale", -1.0)
+    # refused by the FMU (fmi2Error naming the variable), not by a typo here; nothing changes
+    for name, value, reason in [("k_insulation", 1e5, "cannot be set after initialization"),  # fixed parameter
+                                ("stiffness_scale", -1.0, "must be > 0")]:
+        with pytest.raises(FMICallException) as info:
+            s.set(name, value)
+        assert (info.value.function, info.value.status) == ("fmi2SetReal", fmi2Error)
+        assert f"'{name}'" in s.messages[-1][1] and reason in s.messages[-1][1], s.messages
+    assert (s.get("k_insulation"), s.get("stiffness_scale")) == (K_INS, 1.0)
+    assert s.get("f") == pytest.approx(f0, rel=1e-12)
 
 
-def test_stiffness_scale_step_with_cutting_cuts_a_groove(slave):
-    s = slave(x=GAP + 1e-3)
+def test_stiffness_scale_step_with_cutting_cuts_a_groove(fmu_instance):
+    s = fmu_instance("CablePlant", x=GAP + 1e-3)
     s.step(1e-3, 1000)                                 # settle: f approaches F_cut
     cut0 = s.get("cut_depth")
     s.set("stiffness_scale", 10.0)
@@ -241,11 +187,11 @@ def test_stiffness_scale_step_with_cutting_cuts_a_groove(slave):
     assert s.get("cut_depth") > cut0 and s.get("f") == pytest.approx(F_CUT, abs=1.0)
 
 
-def test_unevenness_is_deterministic_and_seeded(slave):
+def test_unevenness_is_deterministic_and_seeded(fmu_instance):
     xs = GAP + np.linspace(0.1e-3, 3.0e-3, 60)
 
     def forces(**params):
-        s = slave(cutting=False, span=0.0, **params)
+        s = fmu_instance("CablePlant", cutting=False, span=0.0, **params)
         out = []
         for x in xs:
             s.set("x", x)
@@ -306,14 +252,15 @@ def test_macro_step_independence():
     ("insulation_thickness", -1e-3), ("k_insulation", -5e4), ("k_conductor", 0.0), ("span", -0.01),
     ("span", 0.5), ("unevenness_amplitude", 1.0), ("c_cut", 0.0), ("steel_core_diameter", 20e-3),
 ])
-def test_invalid_parameters_are_rejected(name, value):
-    failed, messages = initialization_errors("CablePlant", {name: value})
+def test_invalid_parameters_are_rejected(fmu_instance, name, value):
+    failed, messages = fmu_instance("CablePlant", initialize=False).initialization_errors({name: value})
     assert failed
-    assert any(name in m for m in messages), messages
+    # a message names the variable (as a word: not "x_max" within "x_max_reached") and its value
+    assert any(re.search(rf"\b{name}\b", m) and f"{value:g}" in m for m in messages), messages
 
 
-def test_conductor_damage_is_a_peak_hold(slave):
-    s = slave(cutting=False, span=0.0)
+def test_conductor_damage_is_a_peak_hold(fmu_instance):
+    s = fmu_instance("CablePlant", cutting=False, span=0.0)
     s.set("x", GAP + T_INS + 30e-6)
     assert s.get("conductor_damage") == pytest.approx(30e-6, rel=1e-9)
     s.step(1e-3, 5)

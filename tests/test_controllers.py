@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import cosim
-from cosim.compare import compare, controller_names, format_table, wilson_interval, with_controller
+from cosim.stats import wilson_interval
+from cosim.wirestripper.study import compare, controller_names, format_table, with_controller
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"
@@ -118,19 +119,55 @@ def test_sensor_options_are_honoured():
     assert not base.equals(noisy)
 
 
-def test_wilson_interval():
-    lo, hi = wilson_interval(19, 20)
-    assert lo < 0.95 < hi and hi <= 1.0
-    assert wilson_interval(0, 10)[0] == 0.0
+@pytest.mark.parametrize("successes, n", [(19, 20), (0, 10), (10, 10), (7, 13), (1, 140)])
+def test_wilson_interval_is_the_score_interval(successes, n):
+    """scipy's interval against the Wilson score formula written out (z = Φ⁻¹(0.975))."""
+    z = 1.959963984540054
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    lo, hi = wilson_interval(successes, n)
+    assert lo == pytest.approx(max(0.0, centre - half), abs=1e-12)
+    assert hi == pytest.approx(min(1.0, centre + half), abs=1e-12)
 
 
 def test_compare_makes_the_table(tmp_path):
-    runs, table, frames, roles = compare(JUMP, n=3, seed=1, controllers=["rls_impedance", "general_impedance"])
+    comparison = compare(JUMP, n=3, seed=1, controllers=["rls_impedance", "general_impedance"], executor="serial",
+                         folder=tmp_path / "cmp", progress=False)
+    runs, table = comparison.runs, comparison.table
     assert len(runs) == 6 and set(table.controller) == {"rls_impedance", "general_impedance"}
-    # the same cable for both controllers in each trial
-    by_trial = runs.groupby("trial")["cable.insulation_thickness"].nunique()
+    # the same cable for both controllers in each trial, a different one in each trial
+    by_trial = runs.groupby("point")["cable.insulation_thickness"].nunique()
     assert (by_trial == 1).all() and runs["cable.insulation_thickness"].nunique() == 3
+    assert sorted(runs.seed.unique()) == [1, 2, 3]  # the cable's seed is the trial number + 1
     general = table.set_index("controller").loc["general_impedance"]
     assert 0.0 <= general.wilcoxon_p_rmse_vs_rls <= 1.0
+    from cosim.stats import paired_wilcoxon
+
+    rls = runs[runs.variant == "rls_impedance"].set_index("point").force_rmse_N
+    gen = runs[runs.variant == "general_impedance"].set_index("point").force_rmse_N
+    assert general.wilcoxon_p_rmse_vs_rls == paired_wilcoxon(rls, gen.loc[rls.index])
+    assert general.force_rmse_N == pytest.approx(gen.mean(), rel=1e-12)
     assert "| rls_impedance |" in format_table(table)
-    assert set(frames) == {"rls_impedance", "general_impedance"}
+    assert set(comparison.nominal_frames()) == {"rls_impedance", "general_impedance"}
+    names = {p.name for p in tmp_path.joinpath("cmp").iterdir()}
+    assert {"trials", "nominal", "runs.csv", "table.csv", "table.md", "comparison_force.png",
+            "rls_vs_general.png"} <= names
+
+
+def test_the_cable_population_is_the_documented_one():
+    """The trials draw each cable parameter from its documented distribution, in order, from one
+    seeded generator: the same numbers as drawing them by hand."""
+    from cosim.sweep import load_spec
+    from cosim.wirestripper.study import comparison_specs
+
+    trials, _ = comparison_specs(SCENARIOS / "full_operation.toml", n=4, seed=7)
+    points = load_spec(trials).points()
+    rng = np.random.default_rng(7)
+    for point in points:
+        thickness = rng.uniform(2.5e-3, 3.4e-3)
+        assert point["cable.insulation_thickness"] == thickness
+        assert point["cable.k_insulation"] == pytest.approx(np.exp(rng.uniform(np.log(3e4), np.log(1e5))), rel=1e-15)
+        assert point["cable.k_conductor"] == pytest.approx(np.exp(rng.uniform(np.log(1e6), np.log(1e7))), rel=1e-15)
+        assert point["cable.unevenness_amplitude"] == rng.uniform(0.0, 0.1)
+        assert point["controller.insulation_thickness_measured"] == thickness + rng.normal(0.0, 10e-6)

@@ -2,7 +2,7 @@
 
 Open loop: models_src/WireStripperPlant.mo (the three Modelica models composed into one) simulated by
 rumoca. Closed loop: the same equations as one scipy ODE with the controller sampled in it
-(cosim.reference). The FMUs' internal substeps are made small in the open-loop study so that what is
+(cosim.wirestripper.reference). The FMUs' internal substeps are made small in the open-loop study so that what is
 measured is the coupling error of the macro step alone."""
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 import cosim
-from cosim.blocks import PositionFeed
 from cosim.fmu_build import ensure_built
-from cosim.reference import Plant, simulate_closed_loop
+from cosim.wirestripper.controllers import PositionFeed
+from cosim.wirestripper.reference import Plant, simulate_closed_loop
 from modelica import simulate_modelica
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -58,6 +58,24 @@ def test_open_loop_error_falls_first_order_with_hold_and_faster_with_linear_extr
     assert hold[1] < 0.01  # at H = 1 ms the contact force is within 1% of its peak
 
 
+def test_quadratic_extrapolation_converges_where_it_is_stable(open_loop_reference):
+    """Order 2 (the mean of the quadratic extrapolation) converges too at H <= 1 ms — measured here at
+    about first order in the maximum norm, the same as a hold: the force has kinks (first contact,
+    the onset of the cut) that a quadratic through them overshoots. At H = 2 ms the Jacobi chain with
+    order 2 is unstable (the error grows without bound), which orders 0 and 1 are not."""
+    steps = STEPS[1:]
+    errors = []
+    for step in steps:
+        frame = cosim.run(OPEN_LOOP, {"simulation.step": step, "simulation.algorithm": "jacobi",
+                                      "simulation.extrapolation": 2, **FINE}, write_files=False).frame
+        expected = np.interp(frame.index.to_numpy(), open_loop_reference["time"], open_loop_reference["plant.cable.f"])
+        errors.append(float(np.max(np.abs(frame["cable.f"].to_numpy() - expected))
+                            / np.max(np.abs(open_loop_reference["plant.cable.f"]))))
+    slope = float(np.polyfit(np.log(steps), np.log(errors), 1)[0])
+    assert errors[0] > errors[1] > errors[2] and slope >= 1.0, errors
+    assert errors[0] < 0.002  # at 1 ms within 0.2 % of the peak force
+
+
 def test_gauss_seidel_converges_too(open_loop_reference):
     errors = coupling_errors(open_loop_reference, "gauss-seidel", 0)
     assert 0.8 <= loglog_slope(errors) <= 1.2, errors
@@ -65,7 +83,7 @@ def test_gauss_seidel_converges_too(open_loop_reference):
 
 @pytest.fixture(scope="module")
 def closed_loop_reference():
-    motor, gear, cable = ensure_built()
+    motor, gear, cable = ensure_built(["ServoMotor", "GearTrain", "CablePlant"])
     plant = Plant.from_fmus(motor, gear, cable, cable={"insulation_thickness": 3.3e-3, "cutting": True})
     controller = PositionFeed("controller")
     controller.set_value("feed_speed", 2e-3, 0.0)

@@ -2,14 +2,14 @@
 sanity numbers, for both mesh models (1 = quasi-static, 2 = compliant)."""
 
 import math
+import re
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description, simulate_fmu
-from fmpy.fmi2 import FMU2Slave
+from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from conftest import fmu, initialization_errors
+from conftest import fmu
 from modelica import max_relative_error, simulate_modelica
 
 # DESIGN.md "Plant parameters", computed here independently of the model
@@ -39,37 +39,6 @@ def harness(tau: float, f: float, mesh_model: int, **params) -> str:
 def simulate(stop, dt, tau=0.0, f=0.0, output=("w", "phi", "x", "v"), **start_values):
     return simulate_fmu(gear(), stop_time=stop, step_size=dt, output_interval=dt,
                         start_values={"tau": tau, "f": f, **start_values}, output=list(output))
-
-
-class Slave:
-    """The FMU driven by hand (inputs changed every macro step), for the loops FMPy cannot express."""
-
-    def __init__(self, path, **parameters):
-        self.md = read_model_description(path)
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.types = {v.name: v.type for v in self.md.modelVariables}
-        self.dir = extract(path)
-        self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
-                           modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="test")
-        self.s.instantiate()
-        self.s.setupExperiment(startTime=0.0)
-        self.s.enterInitializationMode()
-        for name, value in parameters.items():
-            if self.types[name] == "Integer":
-                self.s.setInteger([self.vr[name]], [int(value)])
-            else:
-                self.s.setReal([self.vr[name]], [float(value)])
-        self.s.exitInitializationMode()
-
-    def get(self, *names):
-        return self.s.getReal([self.vr[n] for n in names])
-
-    def set(self, **values):
-        self.s.setReal([self.vr[n] for n in values], list(values.values()))
-
-    def close(self):
-        self.s.terminate()
-        self.s.freeInstance()
 
 
 # ---- the FMU against its Modelica specification (rumoca) --------------------------------------------
@@ -175,57 +144,49 @@ def test_self_locking_screw_holds_a_large_force(model):
 
 
 @pytest.mark.parametrize("model", MODELS)
-def test_end_stop_holds_the_blade_near_the_travel_end(model):
+def test_end_stop_holds_the_blade_near_the_travel_end(fmu_instance, model):
     # from rest at the travel end, a torque above the stall torque (drive force ~1400 N): the penalty
     # stop (1e7 N/m) holds the blade within 0.3 mm, the self-locking screw keeps the peak force, and
     # the reversed torque backs the blade out again
-    s = Slave(gear(), mesh_model=MODELS[model], x_start=X_MAX)
+    s = fmu_instance("GearTrain", mesh_model=MODELS[model], x_start=X_MAX)
     H, xs = 1e-3, []
-    try:
-        s.set(tau=0.13)
-        for k in range(300):
-            s.s.doStep(k * H, H)
-            xs.append(s.get("x")[0])
-        x_held, v_held, stop_force = s.get("x", "v", "stop_force")
-        s.set(tau=-0.13)
-        for k in range(300, 500):
-            s.s.doStep(k * H, H)
-        x_back = s.get("x")[0]
-    finally:
-        s.close()
+    s.set_values(tau=0.13)
+    for _ in range(300):
+        s.step(H)
+        xs.append(s.get("x"))
+    x_held, v_held, stop_force = s.values("x", "v", "stop_force")
+    s.set_values(tau=-0.13)
+    s.step(H, 200)
+    x_back = s.get("x")
     assert max(xs) < X_MAX + 3e-4
     assert x_held > X_MAX and abs(v_held) < 1e-4
     assert 1300.0 < stop_force < 3000.0  # at least the drive force, at most twice (dynamic overshoot)
     assert x_back < X_MAX - 1e-3
 
 
-def test_servo_motor_at_12_V_gives_design_speed_and_stall_force():
+def test_servo_motor_at_12_V_gives_design_speed_and_stall_force(fmu_instance):
     """DESIGN.md sanity numbers with the ServoMotor at 12 V: no-load blade speed 16.3 mm/s, stall
     force ~1390 N. The self-locking screw holds whatever force it reached, and the regularised friction
     lets the force creep on above the stall value once v ~ v_reg; so the stall force is read when the
     blade, slowed by a wall, has come (almost) to rest: v < 50 um/s = 10 v_reg."""
-    motor = Slave(fmu("ServoMotor"))
-    drive = Slave(gear())
+    motor = fmu_instance("ServoMotor")
+    drive = fmu_instance("GearTrain")
     wall, k_wall = 1e-3, 1e6  # a wall at 1 mm, soft enough for an overdamped (quasi-static) approach
     H, speed, stall_force = 1e-4, None, None
-    try:
-        for k in range(10000):
-            t = k * H
-            w, x, v = drive.get("w", "x", "v")
-            (tau,) = motor.get("tau")
-            f = max(0.0, k_wall * (x - wall))
-            if f > 0 and v < 5e-5:
-                stall_force = f
-                break
-            motor.set(u=12.0, w=w)
-            drive.set(tau=tau, f=f)
-            motor.s.doStep(t, H)
-            drive.s.doStep(t, H)
-            if abs(t + H - 0.05) < H / 2:
-                speed = drive.get("v")[0]
-    finally:
-        motor.close()
-        drive.close()
+    for k in range(10000):
+        t = k * H
+        w, x, v = drive.values("w", "x", "v")
+        tau = motor.get("tau")
+        f = max(0.0, k_wall * (x - wall))
+        if f > 0 and v < 5e-5:
+            stall_force = f
+            break
+        motor.set_values(u=12.0, w=w)
+        drive.set_values(tau=tau, f=f)
+        motor.step(H)
+        drive.step(H)
+        if abs(t + H - 0.05) < H / 2:
+            speed = drive.get("v")
     assert speed == pytest.approx(16.3e-3, rel=0.01)
     assert speed < L * 12.0 / K_T / RATIO  # below the no-friction no-load speed
     assert stall_force is not None
@@ -236,21 +197,18 @@ def test_servo_motor_at_12_V_gives_design_speed_and_stall_force():
 
 @pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("H", [1e-4, 1e-3, 1e-2])
-def test_stable_for_macro_steps(model, H):
+def test_stable_for_macro_steps(fmu_instance, model, H):
     """Default substep, inputs changed every macro step: a reversing torque and a cable-like spring."""
-    s = Slave(gear(), mesh_model=MODELS[model], x_start=0.002)
+    s = fmu_instance("GearTrain", mesh_model=MODELS[model], x_start=0.002)
     xs, ws = [], []
-    try:
-        for k in range(int(round(0.4 / H))):
-            t = k * H
-            x, w = s.get("x", "w")
-            s.set(tau=0.1 * math.sin(2 * math.pi * 5 * t), f=max(0.0, 5e4 * (x - 0.004)))
-            s.s.doStep(t, H)
-            xs.append(x)
-            ws.append(w)
-        x_end, v_end = s.get("x", "v")
-    finally:
-        s.close()
+    for k in range(int(round(0.4 / H))):
+        t = k * H
+        x, w = s.values("x", "w")
+        s.set_values(tau=0.1 * math.sin(2 * math.pi * 5 * t), f=max(0.0, 5e4 * (x - 0.004)))
+        s.step(H)
+        xs.append(x)
+        ws.append(w)
+    x_end, v_end = s.values("x", "v")
     xs, ws = np.array(xs), np.array(ws)
     assert np.all(np.isfinite(xs)) and np.all(np.isfinite(ws))
     assert -1e-3 < xs.min() and xs.max() < X_MAX + 1e-3
@@ -261,14 +219,19 @@ def test_stable_for_macro_steps(model, H):
 @pytest.mark.parametrize("name, value", [("eta_gear", 1.2), ("eta_gear", 0.0), ("eta_screw", 0.0),
                                          ("eta_screw", 1.5), ("k_variation", 1.0), ("k_mesh", -1e8),
                                          ("J_gear", 0.0), ("x_start", 0.02), ("x_max", -1.0)])
-def test_invalid_parameters_are_rejected(name, value):
-    failed, messages = initialization_errors("GearTrain", {name: value})
+def test_invalid_parameters_are_rejected(fmu_instance, name, value):
+    failed, messages = fmu_instance("GearTrain", initialize=False).initialization_errors({name: value})
     assert failed
-    assert any(name in m for m in messages), messages
+    # a message names the variable (as a word: not "x_max" within "x_max_reached") and its value
+    assert any(re.search(rf"\b{name}\b", m) and f"{value:g}" in m for m in messages), messages
 
 
 def test_fmu_validates_without_feedthrough():
     assert validate_fmu(gear()) == []
     md = read_model_description(gear())
+    # every output is listed in the model structure (an empty list would check nothing below)
+    assert [u.variable.name for u in md.outputs] == [v.name for v in md.modelVariables if v.causality == "output"]
     for unknown in md.outputs:
-        assert not unknown.dependencies, unknown.variable.name  # outputs depend on the states only
+        # outputs depend on the states only: an empty list, i.e. dependencies="" in the model
+        # description (fmpy gives None for an absent attribute, which means "depends on every input")
+        assert unknown.dependencies == [], unknown.variable.name

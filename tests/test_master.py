@@ -6,6 +6,7 @@ from __future__ import annotations
 import glob
 import hashlib
 import json
+import math
 import os
 import subprocess
 import sys
@@ -27,18 +28,21 @@ DEFAULT = ROOT / "scenarios" / "default.toml"
 @register_block("test_bad_torque")
 class BadTorque(PythonBlock):
     """Emits `value` from `after` on: a torque of 1e308 N.m makes the GearTrain fail inside its
-    step; NaN is caught by the master's finiteness check."""
+    step; with `emit_nan` = 1 it emits NaN instead, which the master's finiteness check catches."""
 
-    VARIABLES = [parameter("after", 0.5, "s"), parameter("value", 1e308, "N.m"), output("tau", "N.m")]
+    VARIABLES = [parameter("after", 0.5, "s"), parameter("value", 1e308, "N.m"), parameter("emit_nan", 0.0),
+                 output("tau", "N.m")]
 
     def compute(self, time):
-        self.values[self.i_tau] = self.values[self.i_value] if time >= self.values[self.i_after] - 1e-12 else 0.0
+        value = math.nan if self.values[self.i_emit_nan] else self.values[self.i_value]
+        self.values[self.i_tau] = value if time >= self.values[self.i_after] - 1e-12 else 0.0
 
 
-def bad_torque_scenario(tmp_path: Path, value: str, block: str = "test_bad_torque") -> Path:
+def bad_torque_scenario(tmp_path: Path, value: str, block: str = "test_bad_torque", emit_nan: bool = False) -> Path:
     text = DEFAULT.read_text().replace('"motor.tau -> gear.tau",', '"bad.tau -> gear.tau",')
     text = text.replace("stop = 2.0", "stop = 1.0")
-    text += f'\n[components.bad]\nblock = "{block}"\nparameters = {{ after = 0.5, value = {value} }}\n'
+    text += (f'\n[components.bad]\nblock = "{block}"\n'
+             f'parameters = {{ after = 0.5, value = {value}, emit_nan = {1.0 if emit_nan else 0.0} }}\n')
     path = tmp_path / "failing.toml"
     path.write_text(text)
     return path
@@ -104,7 +108,7 @@ def test_fmu_step_failure_keeps_results_and_names_component(tmp_path):
 
 def test_nan_output_is_caught(tmp_path):
     with pytest.raises(RunFailed) as info:
-        cosim.run(bad_torque_scenario(tmp_path, "nan"), write_files=False)
+        cosim.run(bad_torque_scenario(tmp_path, "1.0", emit_nan=True), write_files=False)
     assert "component 'bad'" in str(info.value) and "non-finite" in str(info.value)
     assert info.value.result.frame.index[-1] == pytest.approx(0.5)
 
@@ -126,7 +130,7 @@ def test_cli_run_writes_results_and_figures(tmp_path):
     assert "real-time factor" in proc.stdout
     for name in ("result.parquet", "metadata.json", "force.png", "position.png", "voltage.png", "current.png"):
         assert (tmp_path / "r" / name).is_file(), name
-    frame = cosim.results.read(tmp_path / "r")
+    frame = cosim.results.read_frame(tmp_path / "r")
     assert frame.index[-1] == pytest.approx(0.5) and frame.attrs["units"]["cable.f"] == "N"
     meta = json.loads((tmp_path / "r" / "metadata.json").read_text())
     assert meta["overrides"] == {"simulation.stop": 0.5, "cable.cutting": False}
@@ -160,11 +164,86 @@ def test_multirate_cable_every_second_step():
 
 
 def test_gauss_seidel_order_is_derived_from_the_graph():
-    from cosim import scenario as sc
+    structure = cosim.load(DEFAULT)
+    assert structure.order == ["motor", "gear", "cable", "controller"]
+    assert structure.feedthrough_order == ["cable", "controller"]
 
-    execution, _ = sc.build(sc.load(DEFAULT))
+
+# ---- the extrapolation of inputs, against independent computations -------------------------------
+
+OSCILLATOR = ROOT / "tests" / "models" / "oscillator.toml"
+
+
+def mean_of_lagrange_extrapolation(order: int, m: int) -> list[float]:
+    """Weights of y_k, y_k-1, ... in the mean over [0, m] (in macro steps) of the polynomial through
+    the last order + 1 values: each Lagrange basis polynomial fitted and integrated by numpy."""
+    from numpy.polynomial import polynomial as P
+
+    nodes = -np.arange(order + 1.0)
+    weights = []
+    for j in range(order + 1):
+        basis = P.polyfit(nodes, np.eye(order + 1)[j], order)
+        antiderivative = P.polyint(basis)
+        weights.append(float((P.polyval(m, antiderivative) - P.polyval(0.0, antiderivative)) / m))
+    return weights
+
+
+@pytest.mark.parametrize("m", [1, 2, 3])
+@pytest.mark.parametrize("order", [0, 1, 2])
+def test_extrapolation_weights_are_the_mean_of_the_extrapolation_polynomial(order, m):
+    from cosim.master import extrapolation_weights
+
+    expected = mean_of_lagrange_extrapolation(order, m) + [0.0] * (2 - order)
+    assert extrapolation_weights(order, m) == pytest.approx(expected, abs=1e-13)
+
+
+def oscillator_recursion(extrapolation: int, multiple: int, n: int, H: float, k=100.0, d=1.0, mass=1.0, x0=0.1):
+    """The oscillator scenario's co-simulation written out: the spring's force feeds through at
+    every communication point; the mass steps over `multiple` macro steps with the mean of the
+    extrapolated force (fewer past values at the start: lower order), which it integrates exactly
+    (a constant force: a parabola), and its new state is known at the end of that step — held
+    until then. Rows (x, v, f) at t_0 .. t_n."""
+    x, v = x0, 0.0  # what the master knows of the mass
+    state = (x, v)  # the mass's own state
+    f = -(k * x + d * v)
+    history, rows = [], []
+    for step in range(n):
+        rows.append((x, v, f))
+        history.append(f)
+        if step % multiple == 0:
+            order = min(extrapolation, step)
+            weights = mean_of_lagrange_extrapolation(order, multiple)
+            force = sum(w * history[step - j] for j, w in enumerate(weights))
+            h = multiple * H
+            state = (state[0] + state[1] * h + force * h * h / (2 * mass), state[1] + force * h / mass)
+        if (step + 1) % multiple == 0:
+            x, v = state
+        f = -(k * x + d * v)
+    rows.append((x, v, f))
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("multiple", [1, 2])
+@pytest.mark.parametrize("extrapolation", [0, 1, 2])
+@pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
+def test_the_master_steps_the_oscillator_as_written_out(test_fmus, algorithm, extrapolation, multiple):
+    """Every piece of a macro step — history, extrapolation weights and order at the start, the
+    multi-rate step, feed-through at the communication point, recording — against the recursion
+    written out above, on two FMUs whose integration is exact for a held input."""
+    H, n = 5e-3, 200
+    text = OSCILLATOR.read_text().replace('fmu = "../../build/test_fmus/Mass.fmu"',
+                                          f'fmu = "../../build/test_fmus/Mass.fmu"\nstep_multiple = {multiple}')
+    scenario = OSCILLATOR.with_name(f"oscillator_{algorithm}_{extrapolation}_{multiple}.toml")
+    scenario.write_text(text)
     try:
-        assert execution.order == ["motor", "gear", "cable", "controller"]
-        assert execution.ft_order == ["cable", "controller"]
+        frame = cosim.run(scenario, {"simulation.stop": n * H, "simulation.step": H, "simulation.algorithm": algorithm,
+                                     "simulation.extrapolation": extrapolation}, write_files=False).frame
     finally:
-        execution.close()
+        scenario.unlink()
+    expected = oscillator_recursion(extrapolation, multiple, n, H)
+    actual = frame[["mass.x", "mass.v", "spring.f"]].to_numpy()
+    scale = np.max(np.abs(expected), axis=0)
+    assert np.max(np.abs(actual - expected) / scale) < 1e-10
+    if extrapolation:  # the extrapolation matters at this step: a hold gives another trajectory
+        held = oscillator_recursion(0, multiple, n, H)
+        assert np.max(np.abs(held - expected) / scale) > 1e-4

@@ -11,7 +11,7 @@ import pytest
 
 import cosim
 from cosim.blocks import PythonBlock, input_, output, register_block
-from cosim.scenario import ScenarioError
+from cosim.checks import ScenarioError
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT = (ROOT / "scenarios" / "default.toml").read_text()

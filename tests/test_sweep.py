@@ -19,7 +19,7 @@ import pytest
 import cosim
 import cosim.report
 import cosim.sweep as sweep_module
-from cosim.scenario import ScenarioError
+from cosim.checks import ScenarioError
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT = ROOT / "scenarios" / "default.toml"
@@ -36,6 +36,7 @@ GRID = """
 kind = "grid"
 replicates = 2
 seed = 1
+seed_parameter = "cable.seed"
 
 [parameters]
 "cable.insulation_thickness" = { min = 2.6e-3, max = 3.4e-3, steps = 2 }
@@ -114,14 +115,15 @@ def test_designs_ids_and_replicate_seeds(tmp_path):
 
 def test_worker_cache_loads_each_fmu_once(tmp_path):
     spec = sweep_module.load_spec(write_spec(tmp_path, GRID))
-    tasks = [{"run_id": r.run_id, "index": r.index, "replicate": r.replicate, "seed": r.seed,
-              "parameters": r.parameters, "overrides": r.overrides, "scenario": str(spec.scenario)}
-             for r in spec.runs()[:2]]
+    from cosim.sweep.session import task_of
+
+    tasks = [task_of(r, str(spec.scenario)) for r in spec.runs()[:2]]
     sweep_module.execute(tasks[0])
     cache = sweep_module.worker_cache()
     slaves = dict(cache._slaves)
     out = sweep_module.execute(tasks[1])
     assert out["row"]["status"] == "ok" and len(cache) == 3 and cache._slaves == slaves  # the same instances
+    cache.close()  # a worker frees them at exit; this process goes on
 
 
 # ---- executors --------------------------------------------------------------------------------------
@@ -158,9 +160,11 @@ def test_resume_after_kill_minus_9_recomputes_nothing_finished(tmp_path):
         "cable.insulation_thickness" = { min = 2.5e-3, max = 3.4e-3, steps = 8 }
         """)
     folder = tmp_path / "out"
+    # the killed process cannot remove the FMU folders it extracted: give it a temporary directory of its own
+    (tmp_path / "killed_tmp").mkdir()
     proc = subprocess.Popen([sys.executable, "-m", "cosim.sweep", str(spec_path), "-o", str(folder),
                              "--executor", "serial", "-q"], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE)
+                            stderr=subprocess.PIPE, env={**os.environ, "TMPDIR": str(tmp_path / "killed_tmp")})
     summary = folder / sweep_module.SUMMARY_FILE
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline and proc.poll() is None:
@@ -206,17 +210,20 @@ from cosim.blocks import PythonBlock, output, parameter
 
 
 class BadTorque(PythonBlock):
-    """Emits `value` as the gear's torque from t = 0.5 s on: 1e308 N.m makes the GearTrain fail."""
+    """Emits `value` as the gear's torque from t = 0.5 s on: 1e308 N.m makes the GearTrain fail; a
+    negative value is refused by the block's own code (a Python exception in a user's block)."""
 
     VARIABLES = [parameter("value", 0.0, "N.m"), output("tau", "N.m")]
 
     def compute(self, time):
+        if self.values[self.i_value] < 0:
+            raise RuntimeError("BadTorque refuses a negative torque")
         self.values[self.i_tau] = self.values[self.i_value] if time >= 0.5 - 1e-12 else 0.0
 '''
 
 
-@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # axes up to the injected 1e308
-def test_failing_runs_are_recorded_and_the_others_complete(tmp_path, monkeypatch):
+@pytest.fixture
+def faulty_scenario(tmp_path, monkeypatch):
     (tmp_path / "sweep_fault_block.py").write_text(FAULT_BLOCK)
     monkeypatch.syspath_prepend(str(tmp_path))  # inherited by the pool's spawned workers
     text = DEFAULT.read_text().replace('"motor.tau -> gear.tau",', '"bad.tau -> gear.tau",')
@@ -225,15 +232,20 @@ def test_failing_runs_are_recorded_and_the_others_complete(tmp_path, monkeypatch
     text += '\n[[events]]\ntime = 0.9\nset = "cable.rotation_speed"\nvalue = 5.0\n'
     scenario = tmp_path / "faulty.toml"
     scenario.write_text(text)
+    return scenario
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # axes up to the injected 1e308
+def test_failing_runs_are_recorded_and_the_others_complete(tmp_path, faulty_scenario):
     spec_path = write_spec(tmp_path, """
         [design]
         kind = "list"
         [parameters]
-        "bad.value" = { values = [0.0, 1e308, 0.001, 0.0] }
-        "cable.insulation_thickness" = { values = [3.0e-3, 3.0e-3, 3.1e-3, -1.0] }
+        "bad.value" = { values = [0.0, 1e308, 0.001, -1.0] }
+        "cable.insulation_thickness" = { values = [3.0e-3, 3.0e-3, 3.1e-3, 3.2e-3] }
         [overrides]
         "simulation.stop" = 1.0
-        """, scenario=scenario)
+        """, scenario=faulty_scenario)
     for executor in ("serial", "pool"):
         folder = tmp_path / executor
         result = cosim.sweep(spec_path, executor, workers=2, folder=folder, progress=False)
@@ -241,21 +253,41 @@ def test_failing_runs_are_recorded_and_the_others_complete(tmp_path, monkeypatch
         assert list(summary.status) == ["ok", "failed", "ok", "error"], executor
         failed, error = summary.iloc[1], summary.iloc[3]
         assert "component 'gear' failed at t = 0.5" in failed.error and failed.success == 0.0
-        assert "outside the declared range" in error.error and "insulation_thickness" in error.error
+        assert "RuntimeError: BadTorque refuses a negative torque" in error.error
         assert result.frame(failed.run_id).index[-1] == pytest.approx(0.5)  # the rows before the failure
         with pytest.raises(KeyError, match="status error"):
             result.frame(error.run_id)
         assert summary.iloc[[0, 2]].error.tolist() == ["", ""]
     # the command line: exit code 1 when some runs failed, and a resume retries nothing by default
-    code = sweep_module.main([str(spec_path), "-o", str(tmp_path / "serial"), "--executor", "serial", "--resume",
-                              "-q"])
+    code = sweep_module.cli.main([str(spec_path), "-o", str(tmp_path / "serial"), "--executor", "serial", "--resume",
+                                  "-q"])
     assert code == 1
     # the report of this folder: figures per (metric, swept parameter) and the failures listed
     text, files = cosim.report.report(tmp_path / "serial")
     names = {f.name for f in files}
     assert {"success__bad.value.png", "force_rmse_N__bad.value.png" if "force_rmse_N" in summary else
             "peak_force_N__bad.value.png", "overview__cable.insulation_thickness.png", "report.md"} <= names
-    assert "Runs that failed (2)" in text and "outside the declared range" in text
+    assert "Runs that failed (2)" in text and "BadTorque refuses a negative torque" in text
+
+
+def test_a_design_value_the_model_refuses_is_a_spec_error(tmp_path, faulty_scenario):
+    """Every design point is checked against the declared ranges when the spec is loaded, before
+    anything runs: the message names the point, the parameter and the range."""
+    spec_path = write_spec(tmp_path, """
+        [design]
+        kind = "list"
+        [parameters]
+        "cable.insulation_thickness" = { values = [3.0e-3, -1.0] }
+        """, scenario=faulty_scenario)
+    with pytest.raises(ScenarioError) as info:
+        sweep_module.load_spec(spec_path)
+    assert info.value.key == 'parameters."cable.insulation_thickness"'
+    assert "design point 1" in str(info.value) and "outside the declared range" in str(info.value)
+    assert info.value.line == next(k + 1 for k, line in enumerate(spec_path.read_text().splitlines())
+                                   if line.startswith('"cable.insulation_thickness"'))
+    proc = subprocess.run([sys.executable, "-m", "cosim.sweep", str(spec_path), "-o", str(tmp_path / "out")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr and not (tmp_path / "out").exists()
 
 
 def test_report_of_a_grid(tmp_path):
@@ -263,7 +295,7 @@ def test_report_of_a_grid(tmp_path):
     text, files = cosim.report.report(result.folder)
     assert "## Success rate against cable.insulation_thickness" in text and "| 2.6 | 2 |" in text
     assert all(f.stat().st_size > 1000 for f in files if f.suffix == ".png")
-    stats = cosim.report.metric_stats(result.summary, "success", "cable.insulation_thickness")
+    stats = cosim.report.metric_stats(result.summary, "success", "cable.insulation_thickness", outcome=True)
     assert list(stats.runs) == [2, 2] and ((stats.ci95_low <= stats.rate) & (stats.rate <= stats.ci95_high)).all()
 
 
@@ -288,8 +320,13 @@ def test_notebook_runs_in_a_jupyter_kernel(tmp_path, monkeypatch):
     # (speed is measured in benchmarks/); it took ~13 s here
     NotebookClient(notebook, timeout=60, kernel_name="cosim-test",
                    resources={"metadata": {"path": str(ROOT / "notebooks")}}).execute()
-    outputs = [o for cell in notebook.cells if cell.cell_type == "code" for o in cell.outputs]
-    assert sum("image/png" in o.get("data", {}) for o in outputs) >= 2
+    code = [cell for cell in notebook.cells if cell.cell_type == "code"]
+    images = [sum("image/png" in o.get("data", {}) for o in cell.outputs) for cell in code]
+    run_cell = next(k for k, cell in enumerate(code) if cell.source.startswith("run = cosim.run("))
+    assert images[run_cell] >= 4  # the result's figures, inline
+    backend = code[run_cell + 1].outputs[0]["data"]["text/plain"]
+    assert "inline" in backend  # plotting did not switch the notebook's backend
+    assert sum(images) >= images[run_cell] + 2  # and the notebook's own figures after it
     summary = sweep_module.open_sweep(tmp_path / "notebook_sweep").summary
     assert len(summary) == 8 and (summary.status == "ok").all()
 

@@ -1,9 +1,10 @@
-"""Metrics computed from result frames.
+"""The wire stripper's metrics, computed from a run's frame.
 
-Columns are found by role, not by component name: the cable is the component whose model is
-CablePlant, the controller the Python block, and so on (`roles` maps a role to the component's
-name). Force-tracking metrics are taken over the *force-control phase* (controller.phase == 1 when
-the controller reports phases, else from first contact on). Key names carry their unit.
+Columns are found by signal, not by component name: `signals` maps the signals of
+:class:`cosim.wirestripper.analysis.StrippingAnalysis` (force, force_reference, phase, residue, ...) to
+the scenario's 'component.variable' columns. Force-tracking metrics are taken over the
+*force-control phase* (phase == 1 when the controller reports phases, else from first contact on).
+Key names carry their unit.
 
 | metric | definition |
 |---|---|
@@ -33,10 +34,9 @@ SETTLE_EXCLUSION = 0.2  # [s] left out of the stability score after contact and 
 STEADY_WINDOW = 0.5  # [s]
 
 
-def _column(frame: pd.DataFrame, roles: dict[str, str], role: str, variable: str):
-    name = roles.get(role)
-    column = f"{name}.{variable}" if name else None
-    return frame[column].to_numpy() if column in frame.columns else None
+def _column(frame: pd.DataFrame, signals: dict[str, str], signal: str):
+    column = signals.get(signal)
+    return frame[column].to_numpy() if column is not None and column in frame.columns else None
 
 
 def _settling_time(t, error, band, start_index) -> float:
@@ -50,7 +50,7 @@ def _settling_time(t, error, band, start_index) -> float:
     return float(t[last + 1] - t[start_index])
 
 
-def compute(frame: pd.DataFrame, roles: dict[str, str], jump_times=(), cutting: bool | None = None,
+def compute(frame: pd.DataFrame, signals: dict[str, str], jump_times=(), cutting: bool | None = None,
             residue_tolerance: float = RESIDUE_TOLERANCE, damage_tolerance: float = DAMAGE_TOLERANCE) -> dict:
     """Metrics of one run; `jump_times` are the times of stiffness changes (scenario events);
     `cutting`: the run is a stripping operation (success and efficiency are defined)."""
@@ -58,24 +58,22 @@ def compute(frame: pd.DataFrame, roles: dict[str, str], jump_times=(), cutting: 
     if len(frame) == 0:
         return out
     t = frame.index.to_numpy()
-    force = _column(frame, roles, "cable", "f")
-    reference = _column(frame, roles, "reference", "value")
-    if reference is None:
-        reference = _column(frame, roles, "controller", "f_ref")
-    phase = _column(frame, roles, "controller", "phase")
+    force = _column(frame, signals, "force")
+    reference = _column(frame, signals, "force_reference")
+    phase = _column(frame, signals, "phase")
     if force is not None:
         out["peak_force_N"] = float(np.max(force))
         contact = np.nonzero(force > 0)[0]
         out["first_contact_s"] = float(t[contact[0]]) if len(contact) else math.nan
-    for variable, key in (("cut_depth", "cut_depth_m"), ("conductor_damage", "conductor_damage_m"),
-                          ("residue", "residue_m"), ("stripped_length", "stripped_length_m")):
-        values = _column(frame, roles, "cable", variable)
+    for signal, key in (("cut_depth", "cut_depth_m"), ("conductor_damage", "conductor_damage_m"),
+                        ("residue", "residue_m"), ("stripped_length", "stripped_length_m")):
+        values = _column(frame, signals, signal)
         if values is not None:
             out[key] = float(values[-1])
-    position = _column(frame, roles, "gear", "x")
+    position = _column(frame, signals, "blade_position")
     if position is not None:
         out["max_blade_position_m"] = float(np.max(position))
-    voltage = _column(frame, roles, "motor", "u")
+    voltage = _column(frame, signals, "voltage")
     if voltage is not None:
         out["max_abs_voltage_V"] = float(np.max(np.abs(voltage)))
         out["saturated_fraction"] = float(np.mean(np.abs(voltage) >= 0.999 * np.max(np.abs(voltage)))) if np.max(
@@ -91,8 +89,8 @@ def compute(frame: pd.DataFrame, roles: dict[str, str], jump_times=(), cutting: 
         if mask.any():
             out.update(_tracking(t, force, reference, mask, jump_times))
 
-    stiffness = _column(frame, roles, "controller", "k_env_estimate")
-    true_stiffness = _column(frame, roles, "cable", "contact_stiffness")
+    stiffness = _column(frame, signals, "stiffness_estimate")
+    true_stiffness = _column(frame, signals, "contact_stiffness")
     if stiffness is not None and true_stiffness is not None and true_stiffness[-1] > 0:
         out["stiffness_error_pct"] = float(100 * abs(stiffness[-1] - true_stiffness[-1]) / true_stiffness[-1])
         starts = [tj for tj in jump_times if tj <= t[-1]] or ([out.get("first_contact_s")] if force is not None else [])

@@ -1,6 +1,6 @@
 """Baseline force controllers of the paper's Table 2 (DESIGN.md "Controller"), as Python blocks.
 
-Every baseline subclasses :class:`cosim.controllers.ForceController`, which supplies the sensor model
+Every baseline subclasses :class:`cosim.wirestripper.controllers.ForceController`, which supplies the sensor model
 (seeded noise, quantization, filter), the sample period, the phases (approach, force control, hold,
 retract), the depth stop and the voltage limit; a baseline only writes the force law
 ``u = force_law(f)`` used in the force-control phase. The sign convention is DESIGN.md's: x positive
@@ -34,7 +34,7 @@ import math
 
 import numpy as np
 
-from .blocks import clamp, local, parameter, register_block
+from ..blocks import clamp, local, parameter, register_block
 from .controllers import ForceController
 
 # shared by every baseline (appended to each one's VARIABLES)

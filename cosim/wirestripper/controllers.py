@@ -16,7 +16,8 @@ controller honours:
 
 The sign convention is DESIGN.md's: x positive into the cable, f >= 0 compressive.
 The RLS-impedance controller and the general (fixed-parameter) impedance controller are here; the
-other baselines of the paper's Table 2 are in :mod:`cosim.baselines`.
+other baselines of the paper's Table 2 are in :mod:`cosim.wirestripper.baselines`; the plain
+position-controlled feed :class:`PositionFeed` is here too.
 """
 
 from __future__ import annotations
@@ -25,9 +26,73 @@ import math
 
 import numpy as np
 
-from .blocks import PositionLoop, PythonBlock, input_, local, output, parameter, register_block
+from ..blocks import PythonBlock, clamp, input_, local, output, parameter, register_block
 
 APPROACH, FORCE_CONTROL, HOLD, RETRACT = 0.0, 1.0, 2.0, 3.0
+
+
+class PositionLoop:
+    """PID from position error [m] to voltage [V], clamped to ±limit, with conditional integration
+    (the integrator stops while the output saturates in the error's direction)."""
+
+    def __init__(self):
+        self.reset()
+
+    def reset(self):
+        self.integral = 0.0
+        self.last_error = None
+
+    def voltage(self, error: float, dt: float, kp: float, ki: float, kd: float, limit: float) -> float:
+        derivative = 0.0 if self.last_error is None or dt <= 0 else (error - self.last_error) / dt
+        self.last_error = error
+        unclamped = kp * error + ki * (self.integral + error * dt) + kd * derivative
+        u = clamp(unclamped, limit)
+        if u == unclamped or (unclamped > 0) != (error > 0):
+            self.integral += error * dt
+        self.saturated = u != unclamped
+        return u
+
+
+@register_block("position_feed")
+class PositionFeed(PythonBlock):
+    """Position-controlled radial feed: the blade reference moves from its start at `feed_speed`
+    to `target_position` (after `start_delay`) and a PID loop turns the position error into the motor
+    voltage, clamped to ±u_limit with conditional-integration anti-windup. No force control: the
+    plain feed the force controllers are compared against. Gains: DESIGN.md's prototype PID."""
+
+    VARIABLES = [
+        parameter("feed_speed", 2e-3, "m/s", "speed of the position reference", min=0.0),
+        parameter("target_position", 1.5e-3, "m", "final blade position (blade starts at 0; surface at 1 mm)"),
+        parameter("start_delay", 0.0, "s", "time before the reference starts to move", min=0.0),
+        parameter("kp", 1e5, "V/m", "proportional gain (DESIGN.md prototype)", min=0.0),
+        parameter("ki", 1e6, "V/(m.s)", "integral gain (DESIGN.md prototype)", min=0.0),
+        parameter("kd", 0.0, "V.s/m", "derivative gain", min=0.0),
+        parameter("u_limit", 12.0, "V", "voltage limit (the motor's supply)", min=0.0),
+        input_("x", "m", "measured blade position"),
+        input_("f", "N", "measured contact force (recorded only)"),
+        output("u", "V", "motor voltage command"),
+        local("x_ref", "m", "blade position reference"),
+        local("position_error", "m", "x_ref - x"),
+    ]
+    FEEDTHROUGH = {"u": ("x",)}
+
+    def start(self, time):
+        self.loop = PositionLoop()
+        self._last_time = time
+
+    def compute(self, time):
+        v = self.values
+        elapsed = max(0.0, time - self.start_time - v[self.i_start_delay])
+        target = v[self.i_target_position]
+        x_ref = min(target, v[self.i_feed_speed] * elapsed) if target >= 0 else max(
+            target, -v[self.i_feed_speed] * elapsed)
+        error = x_ref - v[self.i_x]
+        dt = time - self._last_time
+        self._last_time = time
+        u = self.loop.voltage(error, dt, v[self.i_kp], v[self.i_ki], v[self.i_kd], v[self.i_u_limit])
+        v[self.i_u] = u
+        v[self.i_x_ref] = x_ref
+        v[self.i_position_error] = error
 
 
 class ForceController(PythonBlock):

@@ -1,0 +1,123 @@
+"""Analyses: the metrics and figures of a run, chosen by the scenario's ``[analysis]`` table.
+
+An analysis declares the *signals* it reads by name (each a 'component.variable' of the scenario,
+with defaults the application knows), computes metrics from a run's frame and draws its figures
+on matplotlib :class:`~matplotlib.figure.Figure` objects (never through pyplot, so the global
+backend is never touched). A scenario without ``[analysis]`` gets :class:`GenericAnalysis`:
+per-output statistics and one figure per component of its recorded signals. Applications
+register their own (``@register_analysis("name")``)::
+
+    [analysis]
+    kind = "generic"
+    # signals = { name = "component.variable", ... }   # the signals a kind reads; defaults apply
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .applications import Registry
+
+ANALYSES = Registry("kind")  # name -> Analysis subclass
+register_analysis = ANALYSES.register
+find_analysis = ANALYSES.find
+
+
+@dataclass(frozen=True)
+class Signal:
+    """A signal an analysis reads: what it is, the 'component.variable' names it is found under when
+    the scenario does not say (the first one the scenario has), and whether it must exist."""
+
+    description: str
+    defaults: tuple[str, ...] = ()
+    required: bool = False
+
+
+class Analysis:
+    """Base class: metrics and figures of one run of a system structure."""
+
+    kind = "analysis"
+    SIGNALS: dict[str, Signal] = {}
+    KEY_METRICS: tuple[str, ...] = ()  # the metrics a sweep report's overview shows first
+    OUTCOME: str | None = None  # a metric that is 1 for a successful run, 0 else: reported as a rate
+
+    def __init__(self, structure):
+        self.structure = structure
+        self.signals: dict[str, str] = dict(structure.analysis.signals)
+
+    def column(self, frame, signal: str):
+        """The values of a declared signal in the frame, or None when it is not recorded."""
+        ref = self.signals.get(signal)
+        return frame[ref].to_numpy() if ref is not None and ref in frame.columns else None
+
+    def metrics(self, frame) -> dict:
+        raise NotImplementedError
+
+    def figures(self, frame, title: str = "") -> dict:
+        """File name -> Figure."""
+        raise NotImplementedError
+
+    def metric_units(self, metrics: dict) -> dict[str, str]:
+        """The unit of each metric (default: from the name's suffix, e.g. _N, _m, _s, _pct)."""
+        return {name: unit_of_metric(name, self.structure.units) for name in metrics}
+
+
+SUFFIX_UNITS = [("_m_per_min", "m/min"), ("_pct", "%"), ("_Ns", "N.s"), ("_N", "N"), ("_V", "V"), ("_s", "s"),
+                ("_m", "m")]
+STATISTICS = ("final", "min", "max", "mean")
+
+
+def unit_of_metric(metric: str, variable_units: dict | None = None) -> str:
+    """The unit of a metric: a generic statistic 'component.variable:stat' has its variable's unit;
+    a named metric carries its unit as a suffix (force_rmse_N, residue_m, settling_time_s)."""
+    column, sep, stat = metric.rpartition(":")
+    if sep and stat in STATISTICS:
+        return (variable_units or {}).get(column, "1")
+    for suffix, unit in SUFFIX_UNITS:
+        if metric.endswith(suffix):
+            return unit
+    return "1"
+
+
+@register_analysis("generic")
+class GenericAnalysis(Analysis):
+    """For any scenario: the final value, minimum, maximum and mean of every recorded output
+    ('component.variable:final', ...), and one figure per component of its recorded variables, an
+    axis per unit."""
+
+    KEY_METRICS = ()
+
+    def recorded_outputs(self, frame) -> list[str]:
+        outputs = []
+        for column in frame.columns:
+            name, _, var = column.partition(".")
+            comp = self.structure.components.get(name)
+            if comp is not None and var in comp.variables and comp.variables[var].causality == "output":
+                outputs.append(column)
+        return outputs
+
+    def metrics(self, frame) -> dict:
+        out: dict[str, float] = {}
+        if len(frame) == 0:
+            return out
+        for column in self.recorded_outputs(frame):
+            values = frame[column].to_numpy(dtype=float)
+            finite = values[np.isfinite(values)]
+            out[f"{column}:final"] = float(values[-1])
+            out[f"{column}:min"] = float(finite.min()) if len(finite) else math.nan
+            out[f"{column}:max"] = float(finite.max()) if len(finite) else math.nan
+            out[f"{column}:mean"] = float(finite.mean()) if len(finite) else math.nan
+        return out
+
+    def figures(self, frame, title: str = "") -> dict:
+        from .plots import signals_figure
+
+        units = frame.attrs.get("units", {})
+        by_component: dict[str, list[str]] = {}
+        for column in frame.columns:
+            by_component.setdefault(column.partition(".")[0], []).append(column)
+        return {f"{name}.png": signals_figure(frame, columns, units, f"{title} — {name}" if title else name)
+                for name, columns in by_component.items()}

@@ -1,0 +1,200 @@
+"""Checks of user files (scenarios, sweep specs): one helper for every key and value, so that every
+mistake reads the same way — the file, the key path, the line, what was expected and, for a
+misspelt name, the nearest valid one.
+
+A key path is written as the user would find it in the file: ``simulation.step``,
+``components.spring.parameters.stiffness``, ``parameters."spring.seed".min``,
+``events[2].time``, ``connections[3]``. :func:`line_of` finds its line in the TOML text.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import re
+import tomllib
+from pathlib import Path
+
+
+class ScenarioError(ValueError):
+    """A user mistake in a scenario or sweep spec: file, key path, line and what was expected."""
+
+    def __init__(self, file: str | Path | None, key: str, message: str, line: int | None = None):
+        self.file, self.key, self.line, self.message = (str(file) if file else "<scenario>"), key, line, message
+        where = self.file + (f":{line}" if line else "")
+        super().__init__(f"{where}: {key}: {message}" if key else f"{where}: {message}")
+
+
+def nearest(word: str, candidates) -> str:
+    """' (did you mean 'x'?)' for the closest candidate, or ''."""
+    match = difflib.get_close_matches(str(word), sorted(map(str, candidates)), n=1, cutoff=0.5)
+    return f" (did you mean '{match[0]}'?)" if match else ""
+
+
+def read_toml(source: str | Path, what: str) -> tuple[dict, str, Path | None]:
+    """(data, text, path) of a TOML file (a Path, or a str ending in .toml) or of TOML text; a missing
+    file or invalid TOML is a ScenarioError naming the file and line."""
+    path = None
+    if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source and source.endswith(".toml")):
+        path = Path(source)
+        if not path.is_file():
+            raise ScenarioError(path, "", f"{what} not found")
+        text = path.read_text()
+    else:
+        text = str(source)
+    try:
+        return tomllib.loads(text), text, path
+    except tomllib.TOMLDecodeError as exc:
+        line = re.search(r"line (\d+)", str(exc))
+        raise ScenarioError(path, "", f"not valid TOML: {exc}", int(line.group(1)) if line else None) from exc
+
+
+_PART = re.compile(r'"([^"]*)"|([^.\[\]"]+)|\[(\d+)\]')
+
+
+def key_parts(key: str) -> list:
+    """'components.spring.parameters.k' -> ['components', 'spring', 'parameters', 'k'];
+    'parameters."spring.seed".min' -> ['parameters', 'spring.seed', 'min']; 'events[2].time' ->
+    ['events', 2, 'time'] (an int is the index into an array of tables)."""
+    parts: list = []
+    for quoted, bare, index in _PART.findall(key):
+        parts.append(int(index) if index else (quoted if quoted or not bare else bare))
+    return parts
+
+
+def line_of(text: str, key: str, needle: str | None = None) -> int | None:
+    """Best-effort line of a key path in TOML text: the most specific [header] (or the n-th
+    [[header]] of an array of tables) that prefixes the path, then the first line after it that
+    assigns the path's last name — or, with `needle`, that contains `needle`."""
+    parts = key_parts(key)
+    names = [p for p in parts if isinstance(p, str)]
+    lines = text.splitlines()
+    start, depth = 0, 0
+    seen: dict[tuple, int] = {}
+    for i, line in enumerate(lines):
+        m = re.match(r"\s*(\[\[?)\s*([^\]]+?)\s*\]\]?\s*(#.*)?$", line)
+        if not m:
+            continue
+        header = tuple(h.strip().strip('"') for h in m.group(2).split("."))
+        occurrence = seen.get(header, -1) + 1
+        seen[header] = occurrence
+        # the path with array indices: [[events]] number k matches ['events', k, ...]
+        if m.group(1) == "[[":
+            wanted = _index_after(parts, header)
+            if wanted is not None and wanted != occurrence:
+                continue
+        if tuple(names[:len(header)]) == header and len(header) >= depth:
+            start, depth = i, len(header)
+    last = names[-1] if names else None
+    for i in range(start, len(lines)):
+        if needle is not None:
+            if needle in lines[i]:
+                return i + 1
+        elif last is not None and re.search(r"(^|[\s{,])\"?" + re.escape(last) + r"\"?\s*=", lines[i]):
+            return i + 1
+    return start + 1 if depth else None
+
+
+def _index_after(parts: list, header: tuple) -> int | None:
+    names = [p for p in parts if isinstance(p, str)]
+    if tuple(names[:len(header)]) != header:
+        return None
+    seen_names = 0
+    for k, p in enumerate(parts):
+        if isinstance(p, str):
+            seen_names += 1
+            if seen_names == len(header):
+                nxt = parts[k + 1] if k + 1 < len(parts) else None
+                return nxt if isinstance(nxt, int) else None
+    return None
+
+
+class Checker:
+    """Errors and value checks for one user file (its path and text, for line numbers)."""
+
+    def __init__(self, path: Path | None, text: str):
+        self.path, self.text = path, text
+
+    def error(self, key: str, message: str, needle: str | None = None, line_key: str | None = None) -> ScenarioError:
+        """A ScenarioError at `key` (its line looked up by `line_key` when given)."""
+        line = line_of(self.text, line_key if line_key is not None else key, needle) if self.path else None
+        return ScenarioError(self.path, key, message, line)
+
+    def table(self, value, key: str, what: str, allowed=None) -> dict:
+        """`value` must be a table; with `allowed`, every key of it must be one of them."""
+        if not isinstance(value, dict):
+            raise self.error(key, f"expected a table ({what}), got {value!r}")
+        if allowed is not None:
+            for name in value:
+                if name not in allowed:
+                    raise self.error(join(key, name), f"unknown key{nearest(name, allowed)}; {what} takes "
+                                     f"{sorted(allowed)}")
+        return value
+
+    def require(self, table: dict, names, key: str, what: str) -> None:
+        for name in names:
+            if name not in table:
+                raise self.error(join(key, name), f"missing; {what} needs {sorted(names)}", line_key=key)
+
+    def number(self, value, key: str, *, positive: bool = False, integer: bool = False, minimum=None,
+               what: str | None = None, needle: str | None = None):
+        """A finite number (an int with `integer`), > 0 with `positive`, >= minimum."""
+        kind = what or ("an integer" if integer else "a number")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
+            raise self.error(key, f"expected {kind}, got {value!r}", needle)
+        if not math.isfinite(value):
+            raise self.error(key, f"expected a finite number, got {value!r}", needle)
+        if positive and not value > 0:
+            raise self.error(key, f"expected a value > 0, got {value!r}", needle)
+        if minimum is not None and value < minimum:
+            raise self.error(key, f"expected {kind} >= {minimum}, got {value!r}", needle)
+        return value
+
+    def choice(self, value, choices, key: str, what: str = "one of"):
+        if value not in choices or isinstance(value, bool):
+            raise self.error(key, f"expected {what} {list(choices)}{nearest(str(value), choices)}, got {value!r}")
+        return value
+
+    def boolean(self, value, key: str):
+        if not isinstance(value, bool):
+            raise self.error(key, f"expected true or false, got {value!r}")
+        return value
+
+    def string(self, value, key: str, what: str = "a string"):
+        if not isinstance(value, str):
+            raise self.error(key, f"expected {what}, got {value!r}")
+        return value
+
+
+def join(prefix: str, name) -> str:
+    """The key path of `name` inside the table at `prefix` (names with dots are quoted)."""
+    text = f'"{name}"' if isinstance(name, str) and ("." in name or not name) else str(name)
+    return f"{prefix}.{text}" if prefix else text
+
+
+def flatten(table: dict, prefix: str = "", leaf=lambda value: not isinstance(value, dict)) -> dict:
+    """{'spring': {'seed': 1}} (TOML's unquoted dotted keys) -> {'spring.seed': 1}."""
+    out = {}
+    for key, value in table.items():
+        name = f"{prefix}{key}"
+        if leaf(value):
+            out[name] = value
+        else:
+            out.update(flatten(value, name + ".", leaf))
+    return out
+
+
+def flatten_overrides(table: dict) -> dict:
+    """Overrides as 'dotted.key' -> value; a 'components.NAME.KEY' override keeps its value whole
+    (a component's parameters table, say), since it replaces that key of the component's table."""
+    out: dict = {}
+    for name, value in flatten(table, leaf=lambda v: not isinstance(v, dict) or not v).items():
+        parts = name.split(".")
+        if parts[0] == "components" and len(parts) > 3:  # flattening split the table: put it together
+            target = out.setdefault(".".join(parts[:3]), {})
+            for part in parts[3:-1]:
+                target = target.setdefault(part, {})
+            target[parts[-1]] = value
+        else:
+            out[name] = value
+    return out

@@ -1,0 +1,612 @@
+"""The system structure: a scenario file read into a validated description of the co-simulation —
+components with their model descriptions, connections, settings, events, the reference profile,
+recording, output and analysis — with no FMU extracted or instantiated (libcosim's
+``system_structure`` is the model).
+
+Every check a user can fail happens here, once: :func:`load` raises a
+:class:`~cosim.checks.ScenarioError` naming the file, the key path, the line and what was expected
+(an unknown name with the nearest valid one). An :class:`~cosim.master.Execution` is built from a
+valid structure and checks nothing again. From Python::
+
+    structure = cosim.load("scenarios/default.toml", {"simulation.stop": 1.0})
+    structure.components["spring"].model.variables     # VariableSpec rows
+    structure.variables()                               # one DataFrame of every variable
+    structure.connections, structure.events, structure.settings, structure.recorded
+
+The file format is documented in the README ("Scenario files").
+"""
+
+from __future__ import annotations
+
+import copy
+import fnmatch
+import hashlib
+import warnings
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from .checks import Checker, ScenarioError, join, nearest, read_toml
+from .descriptions import DescriptionError, ModelDescription, VariableSpec, describe_block, read_fmu
+from .master import Connection, Event, Settings, feedthrough_order, stepping_order
+from .units import same_dimension
+
+TOP_KEYS = {"title", "description", "connections", "simulation", "components", "reference", "events",
+            "record", "output", "analysis"}
+SIMULATION_KEYS = {"start", "stop", "step", "algorithm", "extrapolation", "order"}
+COMPONENT_KEYS = {"fmu", "block", "parameters", "step_multiple"}
+EVENT_KEYS = {"time", "set", "value"}
+RECORD_KEYS = {"variables", "decimation"}
+OUTPUT_KEYS = {"folder", "format"}
+ANALYSIS_KEYS = {"kind", "signals"}
+ALGORITHMS = ("jacobi", "gauss-seidel")
+FORMATS = ("parquet", "csv")
+REFERENCE_COMPONENT = "reference"
+SETTING_TABLES = ("simulation", "record", "output", "analysis")  # an override 'simulation.stop' etc.
+
+
+class ScenarioWarning(UserWarning):
+    pass
+
+
+# ---- the scenario document ---------------------------------------------------------------------------
+
+
+@dataclass
+class Scenario:
+    """A scenario document as written, with the text it came from and the overrides applied to it."""
+
+    data: dict  # after the overrides
+    path: Path | None
+    text: str
+    overrides: dict = field(default_factory=dict)
+    original: dict = field(default_factory=dict, repr=False)  # before the overrides
+
+    @property
+    def name(self) -> str:
+        return self.path.stem if self.path else "scenario"
+
+    @property
+    def base_dir(self) -> Path:
+        return self.path.parent if self.path else Path.cwd()
+
+    @property
+    def hash(self) -> str:
+        digest = hashlib.sha256(self.text.encode())
+        digest.update(repr(sorted(self.overrides.items())).encode())
+        return digest.hexdigest()
+
+    def checker(self) -> Checker:
+        return Checker(self.path, self.text)
+
+
+def read(source: str | Path | dict | Scenario, overrides: dict | None = None) -> Scenario:
+    """A scenario document from a path, TOML text, a parsed dict or a Scenario (whose overrides stay,
+    under the new ones), with `overrides` applied ('component.parameter', 'simulation.key', ... ->
+    value; see :func:`apply_override`)."""
+    if isinstance(source, Scenario):
+        data, text, path = source.original, source.text, source.path
+        overrides = {**source.overrides, **(overrides or {})}
+    elif isinstance(source, dict):
+        data, text, path = source, repr(source), None
+    else:
+        data, text, path = read_toml(source, "scenario file")
+    scenario = Scenario(data=copy.deepcopy(data), path=path, text=text, overrides=dict(overrides or {}),
+                        original=copy.deepcopy(data))
+    for key, value in scenario.overrides.items():
+        apply_override(scenario, key, value)
+    return scenario
+
+
+def apply_override(scenario: Scenario, key: str, value) -> None:
+    """Apply one override to the document: 'component.parameter' sets a start value;
+    'simulation.stop', 'record.variables', 'output.folder', 'analysis.signals.x' set a setting;
+    'components.NAME.KEY' replaces a key of a component's table (e.g. its block)."""
+    check = scenario.checker()
+    parts = key.split(".")
+    if len(parts) < 2 or not all(parts):
+        raise ScenarioError(scenario.path, key, "an override is 'component.parameter=value' or "
+                            "'simulation.key=value'")
+    head, rest = parts[0], parts[1:]
+    data = scenario.data
+    if head in SETTING_TABLES:
+        table = data.setdefault(head, {})
+        for part in rest[:-1]:
+            table = table.setdefault(part, {})
+            if not isinstance(table, dict):
+                raise ScenarioError(scenario.path, key, f"'{part}' is not a table")
+        table[rest[-1]] = value
+        return
+    components = data.get("components", {})
+    if head == "components":  # a path into a component's table: its block, its parameters table, ...
+        if len(rest) < 2 or rest[0] not in components:
+            raise ScenarioError(scenario.path, key, f"expected 'components.NAME.KEY' with NAME one of "
+                                f"{sorted(components)}{nearest(rest[0], components)}")
+        table = components[rest[0]]
+        for part in rest[1:-1]:
+            table = table.setdefault(part, {})
+            if not isinstance(table, dict):
+                raise ScenarioError(scenario.path, key, f"'{part}' is not a table")
+        table[rest[-1]] = copy.deepcopy(value)
+        return
+    if head not in components:
+        raise check.error(key, f"no component '{head}'{nearest(head, components)}; the components are "
+                          f"{sorted(components)}", line_key="components")
+    components[head].setdefault("parameters", {})[".".join(rest)] = value
+
+
+# ---- the structure ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ComponentSpec:
+    """One component: a model (FMU or block) under a name, with its start values."""
+
+    name: str
+    model: ModelDescription
+    start_values: dict = field(default_factory=dict)
+    step_multiple: int = 1
+    profile: object = None  # the reference profile f(t) of the source component
+
+    @property
+    def variables(self) -> dict[str, VariableSpec]:
+        return self.model.variables
+
+    @property
+    def feedthrough(self) -> dict[str, tuple[str, ...]]:
+        return self.model.feedthrough
+
+    @property
+    def evaluates_at_communication_points(self) -> bool:
+        return self.model.evaluates_at_communication_points
+
+    @property
+    def kind(self) -> str:
+        return self.model.kind
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    folder: Path | None  # None: results/<scenario name>
+    format: str = "parquet"
+
+
+@dataclass(frozen=True)
+class AnalysisSpec:
+    """Which metric set and figures a run gets, and the signals they read ('component.variable')."""
+
+    kind: str = "generic"
+    signals: dict = field(default_factory=dict)
+
+
+@dataclass
+class SystemStructure:
+    """A validated, instance-free co-simulation: see the module docstring."""
+
+    scenario: Scenario
+    components: dict[str, ComponentSpec]
+    connections: list[Connection]
+    settings: Settings
+    n_steps: int
+    events: list[Event]
+    recorded: list[str]
+    output: OutputSpec
+    analysis: AnalysisSpec
+    feedthrough_order: list[str]  # components evaluated at communication points, in dependency order
+    order: list[str]  # the stepping order (Gauss-Seidel: derived or given; Jacobi: declaration)
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def name(self) -> str:
+        return self.scenario.name
+
+    @property
+    def title(self) -> str:
+        return str(self.scenario.data.get("title", self.scenario.name))
+
+    def variable(self, ref: str) -> VariableSpec:
+        name, var = ref.split(".", 1)
+        return self.components[name].variables[var]
+
+    @property
+    def units(self) -> dict[str, str]:
+        return {f"{c.name}.{v}": spec.unit for c in self.components.values() for v, spec in c.variables.items()}
+
+    def start_value(self, ref: str):
+        """The value a variable starts with: the scenario's, else the model's start."""
+        name, var = ref.split(".", 1)
+        comp = self.components[name]
+        return comp.start_values.get(var, comp.variables[var].start)
+
+    def value_changes(self, ref: str) -> list[tuple[float, float]]:
+        """(time, value) of every event that sets `ref`, in time order."""
+        name, var = ref.split(".", 1)
+        return [(ev.time, ev.value) for ev in self.events if ev.component == name and ev.variable == var]
+
+    def variables(self):
+        """Every variable of every component as a DataFrame (component, variable, causality, type,
+        unit, start — the scenario's start value where it gives one —, min, max, description)."""
+        import pandas as pd
+
+        rows = []
+        for comp in self.components.values():
+            for name, spec in comp.variables.items():
+                rows.append({"component": comp.name, "variable": name, "causality": spec.causality,
+                             "variability": spec.variability, "type": spec.type, "unit": spec.unit,
+                             "start": comp.start_values.get(name, spec.start), "min": spec.min, "max": spec.max,
+                             "description": spec.description})
+        return pd.DataFrame(rows)
+
+    def with_overrides(self, overrides: dict) -> "SystemStructure":
+        return load(self.scenario, overrides)
+
+    def __repr__(self):
+        comps = ", ".join(f"{c.name}={c.model.name}" for c in self.components.values())
+        return (f"<SystemStructure {self.name}: {comps}; {len(self.connections)} connections, "
+                f"{self.n_steps} steps of {self.settings.step:g} s>")
+
+
+# ---- loading -------------------------------------------------------------------------------------
+
+
+def value_problem(spec: VariableSpec, ref: str, value) -> str | None:
+    """What is wrong with setting `ref` to `value` (type, finiteness, the declared range), or None."""
+    import math
+
+    if not spec.settable:
+        return f"{ref} is a {spec.causality}: only parameters and inputs can be set"
+    if spec.type == "Boolean":
+        return None if isinstance(value, bool) else f"{ref} is a Boolean: expected true or false, got {value!r}"
+    if spec.type not in ("Real", "Integer", "Enumeration"):
+        return f"{ref} is a {spec.type}: cosim sets Real, Integer and Boolean variables"
+    integer = spec.type != "Real"
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
+        what = f"an integer ({ref} is an {spec.type})" if integer else f"a number ({ref} [{spec.unit}] is a Real)"
+        return f"expected {what}, got {value!r}"
+    if not math.isfinite(value):
+        return f"expected a finite number for {ref}, got {value!r}"
+    if (spec.min is not None and value < spec.min) or (spec.max is not None and value > spec.max):
+        lo = "-inf" if spec.min is None else f"{spec.min:g}"
+        hi = "inf" if spec.max is None else f"{spec.max:g}"
+        return f"{value!r} is outside the declared range [{lo}, {hi}] {spec.unit} of {ref}"
+    return None
+
+
+def load(source: str | Path | dict | Scenario, overrides: dict | None = None) -> SystemStructure:
+    """Read and check a scenario; no FMU is instantiated (plant FMUs are built when their
+    sources changed). Warnings (unconnected inputs, events that never happen) are issued as
+    ScenarioWarning and kept in `.warnings`."""
+    scenario = read(source, overrides)
+    return _Loader(scenario).structure()
+
+
+class _Loader:
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+        self.check = scenario.checker()
+        self.problems: list[str] = []
+
+    def warn(self, message: str) -> None:
+        self.problems.append(message)
+        warnings.warn(message, ScenarioWarning, stacklevel=4)
+
+    def structure(self) -> SystemStructure:
+        check, data = self.check, self.scenario.data
+        check.table(data, "", "a scenario", TOP_KEYS)
+        settings, n_steps = self.settings(data.get("simulation", {}))
+        components = self.components(data)
+        connections, driven = self.connections(data, components)
+        for comp in components.values():
+            for var, spec in comp.variables.items():
+                ref = f"{comp.name}.{var}"
+                if spec.causality == "input" and ref not in driven and var not in comp.start_values:
+                    self.warn(f"input {ref} is not connected: it keeps its start value {spec.start}")
+        events = self.events(data.get("events", []), components, driven, settings)
+        recorded, decimation = self.recording(data.get("record", {}), components)
+        settings = replace(settings, decimation=decimation,
+                           step_multiples={c.name: c.step_multiple for c in components.values()})
+        output = self.output(data.get("output", {}))
+        try:
+            ft_order = feedthrough_order(list(components.values()), connections)
+        except ValueError as exc:  # an algebraic loop, named by its cycle
+            raise check.error("connections", str(exc)) from exc
+        order = self.order(data.get("simulation", {}), settings, components, connections)
+        settings = replace(settings, order=order)
+        structure = SystemStructure(
+            scenario=self.scenario, components=components, connections=connections, settings=settings,
+            n_steps=n_steps, events=events, recorded=recorded, output=output,
+            analysis=AnalysisSpec(), feedthrough_order=ft_order, order=order, warnings=self.problems)
+        structure.analysis = self.analysis(data.get("analysis", {}), structure)
+        return structure
+
+    # -- [simulation]
+
+    def settings(self, sim) -> tuple[Settings, int]:
+        check = self.check
+        check.table(sim, "simulation", "[simulation]", SIMULATION_KEYS)
+        for key in ("stop", "step"):
+            if key not in sim:
+                raise check.error(f"simulation.{key}", "missing; [simulation] needs 'stop' and 'step' [s]",
+                                  line_key="simulation")
+        start = check.number(sim.get("start", 0.0), "simulation.start")
+        stop = check.number(sim["stop"], "simulation.stop")
+        step = check.number(sim["step"], "simulation.step", positive=True)
+        if stop <= start:
+            raise check.error("simulation.stop", f"stop ({stop}) must be after start ({start})")
+        n_steps = round((stop - start) / step)
+        if n_steps < 1 or abs(n_steps * step - (stop - start)) > 1e-9 * max(1, n_steps) * step:
+            raise check.error("simulation.stop", f"stop - start = {stop - start:g} s must be a whole number of "
+                              f"macro steps of {step:g} s")
+        algorithm = check.choice(sim.get("algorithm", "gauss-seidel"), ALGORITHMS, "simulation.algorithm")
+        extrapolation = sim.get("extrapolation", 0)
+        if extrapolation not in (0, 1, 2) or isinstance(extrapolation, bool):
+            raise check.error("simulation.extrapolation", f"expected 0 (hold), 1 (linear) or 2 (quadratic), got "
+                              f"{extrapolation!r}")
+        return Settings(start=float(start), stop=float(stop), step=float(step), algorithm=algorithm,
+                        extrapolation=int(extrapolation)), int(n_steps)
+
+    def order(self, sim, settings, components, connections) -> list[str]:
+        if settings.algorithm != "gauss-seidel":
+            return list(components)
+        order = sim.get("order")
+        if order is None:
+            return stepping_order(list(components.values()), connections)
+        if not isinstance(order, list) or sorted(map(str, order)) != sorted(components) or len(set(order)) != len(order):
+            raise self.check.error("simulation.order", f"must list every component once: {sorted(components)}")
+        return list(order)
+
+    # -- [components.*] and [reference]
+
+    def components(self, data) -> dict[str, ComponentSpec]:
+        check = self.check
+        specs = data.get("components")
+        if not specs:
+            raise check.error("components", "no components: add [components.NAME] tables with fmu or block")
+        check.table(specs, "components", "[components]")
+        components: dict[str, ComponentSpec] = {}
+        for name, spec in specs.items():
+            key = join("components", name)
+            check.table(spec, key, f"component '{name}'", COMPONENT_KEYS)
+            if ("fmu" in spec) == ("block" in spec):
+                raise check.error(key, "give exactly one of 'fmu' (a model of the project, or an .fmu path) and "
+                                  "'block' (a Python block)")
+            if name == REFERENCE_COMPONENT and "reference" in data:
+                raise check.error(key, f"the name '{name}' is taken by the [reference] profile")
+            model = self.fmu(name, spec["fmu"]) if "fmu" in spec else self.block(name, spec["block"])
+            multiple = check.number(spec.get("step_multiple", 1), f"{key}.step_multiple", positive=True, integer=True)
+            params = check.table(spec.get("parameters", {}), f"{key}.parameters", "parameters")
+            values = {}
+            for var, value in params.items():
+                pkey = f"{key}.parameters.{var}"
+                if var not in model.variables:
+                    settable = [v for v, s in model.variables.items() if s.settable]
+                    raise check.error(pkey, f"{name} has no parameter '{var}'{nearest(var, settable)}")
+                values[var] = self.value(name, model.variables[var], value, pkey)
+            components[name] = ComponentSpec(name, model, values, int(multiple))
+        reference = data.get("reference")
+        if reference is not None:
+            components[REFERENCE_COMPONENT] = self.reference(reference, components)
+        return components
+
+    def fmu(self, name: str, spec) -> ModelDescription:
+        from .fmu_build import BuildError, ensure_built, model_identifiers
+
+        check, key = self.check, f"components.{name}.fmu"
+        if not isinstance(spec, str):
+            raise check.error(key, f"expected a model name of the project or an .fmu path, got {spec!r}")
+        models = model_identifiers()
+        if spec in models:
+            try:
+                path = ensure_built([spec])[0]
+            except BuildError as exc:
+                raise check.error(key, f"building {spec}.fmu failed: {exc}") from exc
+        else:
+            if not spec.endswith(".fmu"):
+                raise check.error(key, f"'{spec}' is neither a model of the project ({', '.join(models)})"
+                                  f"{nearest(spec, models)} nor a path ending in .fmu")
+            path = Path(spec)
+            path = path if path.is_absolute() else self.scenario.base_dir / path
+            if not path.is_file():  # never look elsewhere for a same-named FMU
+                raise check.error(key, f"FMU file {path} does not exist")
+        try:
+            return read_fmu(path)
+        except DescriptionError as exc:
+            raise check.error(key, f"cannot load FMU {path}: {exc}") from exc
+
+    def block(self, name: str, ref) -> ModelDescription:
+        from .blocks import PythonBlock, find_block
+
+        check, key = self.check, f"components.{name}.block"
+        if isinstance(ref, str) and ":" in ref:  # a user's block: "package.module:ClassName"
+            import importlib
+
+            module_name, _, class_name = ref.partition(":")
+            try:
+                module = importlib.import_module(module_name)
+            except ImportError as exc:
+                raise check.error(key, f"cannot import module '{module_name}': {exc}") from exc
+            cls = getattr(module, class_name, None)
+            if not (isinstance(cls, type) and issubclass(cls, PythonBlock)):
+                raise check.error(key, f"'{class_name}' in {module_name} is not a cosim.blocks.PythonBlock subclass")
+            return describe_block(cls, ref)
+        cls, known = find_block(ref)
+        if cls is None:
+            raise check.error(key, f"unknown block {ref!r}{nearest(str(ref), known)}; the blocks are {sorted(known)}")
+        return describe_block(cls, ref)
+
+    def reference(self, reference, components) -> ComponentSpec:
+        from .blocks import ProfileSource
+        from .profiles import ProfileError, make_profile
+
+        check = self.check
+        if not isinstance(reference, dict) or "target" not in reference:
+            raise check.error("reference.target", "[reference] needs 'target' = 'component.input' and a 'kind'",
+                              line_key="reference")
+        target_comp, target_var = self.variable(components, reference["target"], "reference.target")
+        try:
+            profile = make_profile(reference, self.scenario.base_dir)
+        except ProfileError as exc:
+            raise check.error(f"reference.{exc.key}", str(exc)) from exc
+        model = describe_block(ProfileSource, "reference")
+        unit = target_comp.variables[target_var].unit  # the profile is in the unit of the input it drives
+        model = replace(model, variables={**model.variables, "value": replace(model.variables["value"], unit=unit)})
+        return ComponentSpec(REFERENCE_COMPONENT, model, {}, 1, profile)
+
+    def value(self, component: str, spec: VariableSpec, value, key: str):
+        """A start or event value of the variable's type, inside its declared range."""
+        problem = value_problem(spec, f"{component}.{spec.name}", value)
+        if problem:
+            raise self.check.error(key, problem)
+        return value
+
+    def variable(self, components, ref, key: str, needle=None, line_key=None) -> tuple[ComponentSpec, str]:
+        """Split 'component.variable' and check both exist."""
+        check = self.check
+        if not isinstance(ref, str) or "." not in ref:
+            raise check.error(key, f"expected 'component.variable', got {ref!r}", needle, line_key)
+        name, var = ref.split(".", 1)
+        if name not in components:
+            raise check.error(key, f"unknown component '{name}'{nearest(name, components)}; the components are "
+                              f"{sorted(components)}", needle, line_key)
+        comp = components[name]
+        if var not in comp.variables:
+            raise check.error(key, f"{name} has no variable '{var}'{nearest(var, comp.variables)}", needle, line_key)
+        return comp, var
+
+    # -- connections
+
+    def connections(self, data, components) -> tuple[list[Connection], dict[str, str]]:
+        check = self.check
+        items = data.get("connections", [])
+        if not isinstance(items, list):
+            raise check.error("connections", "expected a list of 'a.out -> b.in' strings")
+        texts = [(f"connections[{k}]", text) for k, text in enumerate(items)]
+        if REFERENCE_COMPONENT in components and "reference" in data:
+            texts.append(("reference.target", f"{REFERENCE_COMPONENT}.value -> {data['reference']['target']}"))
+        connections: list[Connection] = []
+        driven: dict[str, str] = {}
+        for key, text in texts:
+            in_list = key.startswith("connections")
+            needle = text if in_list and isinstance(text, str) else None
+            line_key = "connections" if in_list else None
+            if not isinstance(text, str) or text.count("->") != 1:
+                raise check.error(key, f"expected 'component.output -> component.input', got {text!r}", needle,
+                                  line_key)
+            left, right = (part.strip() for part in text.split("->"))
+            src_comp, src_var = self.variable(components, left, key, needle, line_key)
+            dst_comp, dst_var = self.variable(components, right, key, needle, line_key)
+            src, dst = src_comp.variables[src_var], dst_comp.variables[dst_var]
+            if src.causality != "output":
+                raise check.error(key, f"{left} is a {src.causality}, not an output", needle, line_key)
+            if dst.causality != "input":
+                raise check.error(key, f"{right} is a {dst.causality}, not an input", needle, line_key)
+            if dst.type != "Real" or (src.type == "Real") != (dst.type == "Real"):
+                raise check.error(key, f"type mismatch: {left} is {src.type}, {right} is {dst.type}", needle,
+                                  line_key)
+            if not same_dimension(src.unit, dst.unit):
+                raise check.error(key, f"unit mismatch: {left} is in [{src.unit}], {right} in [{dst.unit}]", needle,
+                                  line_key)
+            if right in driven:
+                raise check.error(key, f"input {right} is driven twice: by {driven[right]} and by {left}", needle,
+                                  line_key)
+            if dst_var in dst_comp.start_values:
+                raise check.error(f"components.{dst_comp.name}.parameters.{dst_var}",
+                                  f"input {right} is connected (from {left}); it cannot also be given a value")
+            driven[right] = left
+            connections.append(Connection(src_comp.name, src_var, dst_comp.name, dst_var))
+        return connections, driven
+
+    # -- [[events]]
+
+    def events(self, items, components, driven, settings: Settings) -> list[Event]:
+        check = self.check
+        if not isinstance(items, list):
+            raise check.error("events", "expected [[events]] tables")
+        events = []
+        for k, ev in enumerate(items):
+            key = f"events[{k}]"
+            check.table(ev, key, "an event", EVENT_KEYS)
+            check.require(ev, EVENT_KEYS, key, "an event")
+            time = check.number(ev["time"], f"{key}.time")
+            comp, var = self.variable(components, ev["set"], f"{key}.set")
+            spec, ref = comp.variables[var], f"{comp.name}.{var}"
+            free_input = spec.causality == "input" and ref not in driven
+            if not (spec.tunable or free_input):
+                raise check.error(f"{key}.set", f"{ref} is not a tunable parameter or an unconnected input (it is "
+                                  f"a {spec.variability} {spec.causality}"
+                                  f"{', connected from ' + driven[ref] if ref in driven else ''})")
+            value = self.value(comp.name, spec, ev["value"], f"{key}.value")
+            if not settings.start <= time <= settings.stop:  # e.g. a run shortened by an override
+                self.warn(f"{key} at t = {time} s lies outside [{settings.start}, {settings.stop}] s: it never happens")
+                continue
+            step = round((time - settings.start) / settings.step)
+            if abs(settings.start + step * settings.step - time) > 1e-9 * max(1.0, abs(time)):
+                raise check.error(f"{key}.time", f"t = {time} s is not on a macro-step boundary (a multiple of the "
+                                  f"step {settings.step} s after the start)")
+            events.append(Event(float(time), comp.name, var, float(value), int(step)))
+        events.sort(key=lambda ev: ev.step)  # stable: declaration order within a step
+        return events
+
+    # -- [record], [output], [analysis]
+
+    def recording(self, record, components) -> tuple[list[str], int]:
+        check = self.check
+        check.table(record, "record", "[record]", RECORD_KEYS)
+        decimation = check.number(record.get("decimation", 1), "record.decimation", positive=True, integer=True)
+        if "variables" not in record:
+            return [f"{c.name}.{v}" for c in components.values() for v in c.model.default_recorded()], int(decimation)
+        patterns = record["variables"]
+        if not isinstance(patterns, list):
+            raise check.error("record.variables", f"expected a list of 'component.variable' patterns, got {patterns!r}")
+        everything = [f"{c.name}.{v}" for c in components.values() for v, s in c.variables.items()
+                      if s.type in ("Real", "Integer", "Boolean")]
+        recorded: list[str] = []
+        for k, pattern in enumerate(patterns):
+            matches = fnmatch.filter(everything, pattern) if isinstance(pattern, str) else []
+            if not matches:
+                raise check.error(f"record.variables[{k}]", f"{pattern!r} matches no variable"
+                                  f"{nearest(str(pattern), everything)}",
+                                  f'"{pattern}"' if isinstance(pattern, str) else None, line_key="record.variables")
+            recorded += [m for m in matches if m not in recorded]
+        return recorded, int(decimation)
+
+    def output(self, output) -> OutputSpec:
+        check = self.check
+        check.table(output, "output", "[output]", OUTPUT_KEYS)
+        fmt = output.get("format", "parquet")
+        if fmt not in FORMATS:
+            raise check.error("output.format", f"expected 'parquet' or 'csv', got {fmt!r}")
+        folder = output.get("folder")
+        if folder is not None:
+            check.string(folder, "output.folder", "a folder path")
+        return OutputSpec(Path(folder) if folder is not None else None, fmt)
+
+    def analysis(self, table, structure: SystemStructure) -> AnalysisSpec:
+        from .analysis import find_analysis
+
+        check = self.check
+        check.table(table, "analysis", "[analysis]", ANALYSIS_KEYS)
+        kind = table.get("kind", "generic")
+        cls, known = find_analysis(kind)
+        if cls is None:
+            raise check.error("analysis.kind", f"unknown analysis {kind!r}{nearest(str(kind), known)}; the analyses "
+                              f"are {sorted(known)}")
+        given = check.table(table.get("signals", {}), "analysis.signals", f"the signals of the '{kind}' analysis",
+                            set(cls.SIGNALS))
+        signals = {}
+        for name, signal in cls.SIGNALS.items():
+            key = f"analysis.signals.{name}"
+            if name in given:
+                comp, var = self.variable(structure.components, given[name], key)
+                signals[name] = f"{comp.name}.{var}"
+            else:  # the analysis's default, where the structure has it
+                for ref in signal.defaults:
+                    name_, _, var = ref.partition(".")
+                    if name_ in structure.components and var in structure.components[name_].variables:
+                        signals[name] = ref
+                        break
+        missing = [name for name, signal in cls.SIGNALS.items() if signal.required and name not in signals]
+        if missing:
+            raise check.error("analysis.signals", f"the '{kind}' analysis needs the signals {missing} "
+                              f"('component.variable'); the defaults {[cls.SIGNALS[m].defaults for m in missing]} "
+                              "are not in this scenario", line_key="analysis")
+        return AnalysisSpec(kind, signals)

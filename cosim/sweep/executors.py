@@ -1,0 +1,156 @@
+"""Executors of a sweep: in-process, a process pool, a Dask cluster or any concurrent.futures
+executor. Each yields the finished runs as they complete, keeping a bounded window of submitted
+runs; a process pool that breaks (a worker died) is replaced and the runs in flight submitted
+again."""
+
+from __future__ import annotations
+
+import math
+import os
+
+from .worker import execute, free_worker_cache, init_worker, task_row
+
+class Serial:
+    """In this process, one run after the other; its FMU instances are its own and freed (their
+    extracted folders removed) when the sweep ends, not when the process does."""
+
+    def __init__(self):
+        from ..slaves import SlaveCache
+
+        self.cache = SlaveCache()
+
+    def map_unordered(self, tasks):
+        for task in tasks:
+            yield execute(task, self.cache)
+
+    def close(self, interrupted=False):
+        self.cache.close()
+
+
+class Futures:
+    """A bounded window of submitted runs on a concurrent.futures executor or a Dask client;
+    yields results as they complete. `restart` (a process pool) replaces a broken pool: the runs in
+    flight when a worker process died are submitted again, and recorded as errors when they were in
+    flight at two such deaths."""
+
+    def __init__(self, submit, wait, window: int, on_close, restart=None, broken=()):
+        self.submit, self.wait, self.window, self.on_close = submit, wait, window, on_close
+        self.restart, self.broken = restart, broken
+        self.pending = {}
+
+    def map_unordered(self, tasks):
+        tasks = iter(tasks)
+        exhausted = False
+        while True:
+            while not exhausted and len(self.pending) < self.window:
+                task = next(tasks, None)
+                if task is None:
+                    exhausted = True
+                    break
+                self.pending[self.submit(task)] = task
+            if not self.pending:
+                return
+            for future in self.wait(list(self.pending)):
+                task = self.pending.pop(future)
+                try:
+                    out = future.result()
+                except Exception as exc:  # the worker died (BrokenProcessPool, KilledWorker) or similar
+                    if self.restart is None or not isinstance(exc, self.broken):
+                        yield infrastructure_failure(task, exc)
+                        continue
+                    retry = [task] + list(self.pending.values())
+                    self.pending.clear()
+                    self.submit = self.restart()
+                    for again in retry:
+                        again["crashes"] = again.get("crashes", 0) + 1
+                        if again["crashes"] >= 2:
+                            yield infrastructure_failure(again, exc)
+                        else:
+                            self.pending[self.submit(again)] = again
+                    break  # the other futures of this wait belong to the old pool
+                yield out
+
+    def close(self, interrupted=False):
+        self.on_close(interrupted, self.pending)
+
+
+def infrastructure_failure(task: dict, exc: BaseException) -> dict:
+    row = {**task_row(task), "status": "error", "error": f"{type(exc).__name__}: {exc} (the worker running it "
+           "failed)", "wall_time_s": math.nan, "worker": ""}
+    return {"row": row, "frame": None}
+
+
+def pool(workers: int | None, mp_context: str):
+    import concurrent.futures as cf
+    import multiprocessing
+    from concurrent.futures.process import BrokenProcessPool
+
+    workers = workers or os.cpu_count() or 1
+    state = {}
+
+    def start():
+        state["pool"] = cf.ProcessPoolExecutor(max_workers=workers, initializer=init_worker,
+                                               mp_context=multiprocessing.get_context(mp_context))
+        return lambda task: state["pool"].submit(execute, task)
+
+    def restart():
+        state["pool"].shutdown(wait=False, cancel_futures=True)
+        return start()
+
+    def wait(futures):
+        return cf.wait(futures, return_when=cf.FIRST_COMPLETED).done
+
+    def close(interrupted, pending):
+        state["pool"].shutdown(wait=True, cancel_futures=True)  # the runs in flight finish first
+
+    return Futures(start(), wait, 2 * workers, close, restart, (BrokenProcessPool,)), workers
+
+
+def wrap_executor(executor, workers, futures_wait=None):
+    import concurrent.futures as cf
+
+    def close(interrupted, pending):
+        for future in pending:
+            future.cancel()
+
+    window = 2 * (workers or getattr(executor, "_max_workers", None) or os.cpu_count() or 1)
+    return Futures(lambda task: executor.submit(execute, task), futures_wait or (
+        lambda fs: cf.wait(fs, return_when=cf.FIRST_COMPLETED).done), window, close)
+
+
+def dask(address, workers: int | None):
+    import logging
+    import shutil
+    import tempfile
+
+    from distributed import Client, LocalCluster, wait
+
+    cluster, scratch = None, None
+    if isinstance(address, Client):
+        client, own = address, False
+    elif address in (None, "", "local"):
+        scratch = tempfile.mkdtemp(prefix="cosim-dask-")  # the workers' scratch space, removed at the end
+        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR, local_directory=scratch)
+        client, own = Client(cluster), True
+    else:
+        client, own = Client(address), True
+    n = workers or max(1, sum(client.nthreads().values()))
+
+    def close(interrupted, pending):
+        client.cancel(list(pending))
+        try:  # free the FMU instances the workers keep (a terminated worker runs no exit handlers)
+            client.run(free_worker_cache)
+        except Exception:  # a worker that died or left: nothing to free there
+            pass
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        if scratch is not None:
+            shutil.rmtree(scratch, ignore_errors=True)
+
+    def wait_any(futures):
+        return wait(futures, return_when="FIRST_COMPLETED").done
+
+    return Futures(lambda task: client.submit(execute, task, pure=False), wait_any, 2 * n, close), n

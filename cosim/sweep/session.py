@@ -1,0 +1,137 @@
+"""A sweep session: the runs of a spec that the folder does not hold yet, run on an executor, each
+recorded in the folder as it finishes (see :mod:`cosim.sweep.store`)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from . import executors
+from .progress import Progress
+from .result import SweepError, SweepResult
+from .spec import Run, SweepSpec, load_spec
+from .store import (MANIFEST_FILE, RUNS_DIR, SUMMARY_CSV, SUMMARY_FILE, SummaryWriter, atomic_write, frame_file,
+                    json_default, read_rows, summary_frame)
+from .store import manifest as make_manifest
+
+EXECUTORS = ("serial", "pool", "dask")
+
+
+def task_of(run: Run, scenario_path: str) -> dict:
+    """The plain-data task a worker runs."""
+    return {"run_id": run.run_id, "index": run.index, "point": run.point, "replicate": run.replicate,
+            "seed": run.seed, "variant": run.variant, "parameters": run.parameters, "overrides": run.overrides,
+            "scenario": scenario_path}
+
+
+def sweep(spec: str | Path | dict | SweepSpec, executor="pool", *, workers: int | None = None,
+          address=None, folder: str | Path | None = None, resume: bool = False, overwrite: bool = False,
+          retry_failed: bool = False, progress="auto", mp_context: str = "spawn") -> SweepResult:
+    """Run a sweep and return its SweepResult.
+
+    executor: "serial", "pool" (a process pool of `workers`, default all cores), "dask" (a
+    LocalCluster of `workers` when `address` is None or "local", else the scheduler at `address` or
+    a distributed.Client), or any concurrent.futures.Executor / distributed.Client.
+    folder: output folder (default: the spec's [output].folder, else results/sweep_<spec name>).
+    resume: run only the runs the folder does not hold yet (with `retry_failed` also those that
+    failed); without it a folder that already holds runs is an error unless `overwrite` (which
+    deletes its summary and frames first).
+    progress: "auto" (a bar on a terminal, else log lines), "bar", "log", False, or a callable
+    progress(done, total, row).
+    On Ctrl-C the runs finished so far are kept (the runs in flight are finished first on a pool)
+    and KeyboardInterrupt is raised again."""
+    if not isinstance(spec, SweepSpec):
+        spec = load_spec(spec)
+    folder = Path(folder) if folder is not None else (spec.folder or Path("results") / f"sweep_{spec.name}")
+    runs = spec.runs()
+    total = len(runs)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / RUNS_DIR).mkdir(exist_ok=True)
+    manifest_path = folder / MANIFEST_FILE
+    rows = read_rows(folder)
+    if rows and not (resume or overwrite):
+        raise SweepError(f"{folder} already holds {len(rows)} runs of a sweep: pass resume=True (--resume) to "
+                         "continue it, or overwrite=True (--overwrite) to start again")
+    if overwrite:
+        for path in [folder / SUMMARY_FILE, folder / SUMMARY_CSV, *(folder / RUNS_DIR).glob("*.parquet")]:
+            path.unlink(missing_ok=True)
+        rows = []
+    manifest = make_manifest(spec, total)
+    if rows and manifest_path.is_file():
+        old = json.loads(manifest_path.read_text())
+        if old.get("fingerprint") != manifest["fingerprint"]:
+            raise SweepError(f"{folder} holds a sweep of a different scenario, overrides, links or seed parameter "
+                             f"({old.get('scenario_file')}): its runs would not be comparable; use another folder "
+                             "or --overwrite")
+    atomic_write(manifest_path, json.dumps(manifest, indent=2, default=json_default).encode())
+
+    finished = {r["run_id"] for r in rows if not (retry_failed and r.get("status") != "ok")}
+    todo = [r for r in runs if r.run_id not in finished]
+    design_ids = {r.run_id for r in runs}
+    initial = sum(1 for i in finished if i in design_ids)
+    scenario_path = str(spec.scenario)
+    tasks = (task_of(r, scenario_path) for r in todo)
+
+    if todo:  # build stale FMUs once here, not in every worker at once
+        from ..fmu_build import ensure_built
+
+        ensure_built()
+    if isinstance(executor, str) and executor not in EXECUTORS:
+        raise ValueError(f"executor: expected one of {list(EXECUTORS)} or an executor object, got {executor!r}")
+    bar = Progress(progress if progress not in (None, False, True) else ("auto" if progress else "off"),
+                   total, initial)
+    computed: list[str] = []
+    interrupted = False
+    backend = None
+    writer = SummaryWriter(folder)
+
+    def record(out: dict):
+        row = out["row"]
+        row["frame_file"] = ""
+        if out["frame"] is not None:
+            atomic_write(frame_file(folder, row["run_id"]), out["frame"])
+            row["frame_file"] = f"{RUNS_DIR}/{row['run_id']}.parquet"
+        writer.append(row)
+        computed.append(row["run_id"])
+        bar.update(row)
+
+    try:
+        if not todo or executor == "serial":
+            backend = executors.Serial()
+        elif executor == "pool":
+            backend, n = executors.pool(workers, mp_context)
+            bar.log(f"process pool of {n} workers")
+        elif executor == "dask":
+            backend, n = executors.dask(address, workers)
+            bar.log(f"Dask: {n} worker threads ({address or 'LocalCluster'})")
+        elif type(executor).__module__.startswith("distributed"):
+            backend, n = executors.dask(executor, workers)
+        else:
+            backend = executors.wrap_executor(executor, workers)
+        for out in backend.map_unordered(tasks):
+            record(out)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        try:
+            if backend is not None:
+                pending = getattr(backend, "pending", {})
+                backend.close(interrupted)
+                for future, _ in list(pending.items()):  # finished while shutting down: keep them
+                    try:
+                        if future.done() and not future.cancelled():
+                            record(future.result())
+                    except BaseException:
+                        pass
+        finally:
+            writer.close()
+            bar.close()
+            rows = read_rows(folder)
+            atomic_write(folder / SUMMARY_CSV, summary_frame(rows, manifest).to_csv(index=False).encode())
+    result = SweepResult(folder, computed=computed, total=total, interrupted=interrupted)
+    if interrupted:
+        print(f"[sweep] interrupted: {len(result)} of {total} runs are in {folder}; continue with --resume",
+              file=sys.stderr)
+        raise KeyboardInterrupt
+    return result

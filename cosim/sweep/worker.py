@@ -1,0 +1,95 @@
+"""Running one run of a sweep in a worker process (or in-process for the serial executor): the
+task is plain data (scenario path, overrides, ids), the answer the summary row and the frame as
+Parquet bytes. Each worker keeps one SlaveCache: its FMUs are extracted and instantiated once and
+fmi2Reset between runs."""
+
+from __future__ import annotations
+
+import io
+import os
+import socket
+import sys
+import time
+
+from ..checks import ScenarioError
+
+_CACHE = None  # this process's SlaveCache: FMUs extracted and instantiated once per worker
+
+
+def worker_cache():
+    global _CACHE
+    if _CACHE is None:
+        import atexit
+
+        from ..slaves import SlaveCache
+
+        _CACHE = SlaveCache()
+        atexit.register(_CACHE.close)  # free the instances and remove their extracted folders
+    return _CACHE
+
+
+def free_worker_cache() -> None:
+    """Free this process's FMU instances and remove their extracted folders (the end of a sweep on
+    workers that stay alive, such as a Dask cluster's)."""
+    if _CACHE is not None:
+        _CACHE.close()
+
+
+def init_worker():
+    """Pool workers: leave Ctrl-C to the parent, and die with it (Linux) instead of running on."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        except OSError:
+            pass
+
+
+def execute(task: dict, cache=None) -> dict:
+    """Run one co-simulation; never raises for a failure of the run itself. Returns the summary
+    row and the frame as Parquet bytes (None when no frame was computed)."""
+    import warnings
+
+    from ..runner import RunFailed, run
+
+    started = time.perf_counter()
+    row = task_row(task)
+    frame, status, error, metrics = None, "ok", "", {}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            result = run(task["scenario"], task["overrides"], write_files=False, cache=cache if cache is not None else worker_cache())
+        frame, metrics = result.frame, result.metrics
+    except RunFailed as exc:
+        frame, metrics, status, error = exc.result.frame, exc.result.metrics, "failed", str(exc)
+    except Exception as exc:  # a ScenarioError for this run's values, or anything else: recorded
+        status, error = "error", f"{type(exc).__name__}: {exc}"
+        if not isinstance(exc, ScenarioError):
+            import traceback
+
+            error += "\n" + traceback.format_exc(limit=-3)
+    payload = None
+    if frame is not None:
+        buffer = io.BytesIO()
+        frame.to_parquet(buffer)
+        payload = buffer.getvalue()
+    row.update(metrics)
+    if status != "ok" and "success" in row:
+        row["success"] = 0.0
+    row.update(status=status, error=error, wall_time_s=time.perf_counter() - started,
+               worker=f"{socket.gethostname()}:{os.getpid()}")
+    return {"row": row, "frame": payload}
+
+
+def task_row(task: dict) -> dict:
+    """The identifying columns of a task's summary row."""
+    row = {"run_id": task["run_id"], "index": task["index"], "point": task["point"], "replicate": task["replicate"],
+           "seed": task["seed"]}
+    if task.get("variant"):
+        row["variant"] = task["variant"]
+    row.update(task["parameters"])
+    return row

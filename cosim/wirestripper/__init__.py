@@ -1,0 +1,17 @@
+"""The wire stripper of a power-distribution live-line robot, as an application on the cosim engine:
+its force controllers (:mod:`.controllers`, :mod:`.baselines`), its analysis — the stripping metrics
+and figures (:mod:`.analysis`, :mod:`.metrics`, :mod:`.plots`) —, the paper's controller comparison
+(:mod:`.study`, ``cosim compare``) and the monolithic reference of the coupled plant
+(:mod:`.reference`). The plant itself is the three FMUs built from ``models_src/``.
+
+Found by the engine through the ``cosim.applications`` entry point; importing it registers the
+blocks and the analysis."""
+
+from . import analysis, baselines, controllers  # noqa: F401  (register the blocks and the analysis)
+
+
+def add_commands(sub) -> None:
+    """The application's commands on the cosim command line."""
+    from .study import add_command
+
+    add_command(sub)

@@ -1,0 +1,85 @@
+"""The wire stripper's figures: contact force against the reference, blade position, motor voltage and
+current, the force-tracking figure of the paper's Figs. 6-9, and the controller comparison. Columns
+are found by the analysis's signals; figures are drawn on Figure objects (cosim.plots)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..plots import line_figure, new_figure
+
+# file -> (quantity, unit, [(signal, label), ...])
+RUN_FIGURES = {
+    "force.png": ("contact force", "N", [("force", "contact force f"), ("force_reference", "reference f_r")]),
+    "position.png": ("blade position", "m", [("blade_position", "blade position x"),
+                                             ("position_reference", "reference x_ref"),
+                                             ("position_command", "command x_d")]),
+    "voltage.png": ("motor voltage", "V", [("voltage", "voltage command u")]),
+    "current.png": ("motor current", "A", [("current", "armature current i")]),
+}
+PAPER_PAIR = ("rls_impedance", "general_impedance")
+
+
+def _values(frame, signals: dict, signal: str):
+    column = signals.get(signal)
+    return frame[column].to_numpy() if column is not None and column in frame.columns else None
+
+
+def tracking_figure(curves: dict, time, reference, title: str):
+    """Force response against the reference (top) and the tracking error (bottom), paper Figs. 6-9."""
+    fig = new_figure(7.5, 5.2)
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    if reference is not None:
+        top.plot(time, reference, "k--", linewidth=1.0, label="reference f_r")
+    for label, force in curves.items():
+        top.plot(time, force, linewidth=1.1, label=label)
+        if reference is not None:
+            bottom.plot(time, force - reference, linewidth=1.0, label=label)
+    top.set_ylabel("contact force [N]")
+    bottom.set_ylabel("error f − f_r [N]")
+    bottom.set_xlabel("time [s]")
+    for ax in (top, bottom):
+        ax.grid(True, alpha=0.3)
+    top.legend(loc="best", fontsize=7, ncol=2)
+    top.set_title(title, fontsize=9)
+    return fig
+
+
+def run_figures(frame, signals: dict, title: str = "") -> dict:
+    figures = {}
+    time = frame.index.to_numpy()
+    for filename, (quantity, unit, lines) in RUN_FIGURES.items():
+        curves = {label: values for signal, label in lines
+                  if (values := _values(frame, signals, signal)) is not None}
+        if curves:
+            figures[filename] = line_figure(time, curves, quantity, unit, title)
+    force, reference = _values(frame, signals, "force"), _values(frame, signals, "force_reference")
+    if force is not None and reference is not None:
+        figures["force_tracking.png"] = tracking_figure({"contact force f": force}, time, reference, title)
+    return figures
+
+
+def comparison_figures(frames: dict, signals: dict, title: str = "") -> dict:
+    """comparison_force.png (every controller) and rls_vs_general.png (the paper's pair), from the
+    frames of each controller on the same cable."""
+    if not frames:
+        return {}
+    time = max(frames.values(), key=len).index.to_numpy()
+    curves, reference = {}, None
+    for name, frame in frames.items():
+        if len(frame) != len(time):
+            continue  # a failed run: shorter; left out of the overlay
+        force = _values(frame, signals, "force")
+        phase = _values(frame, signals, "phase")
+        if phase is not None:  # the error curve only where the force is controlled
+            force = np.where(phase == 1.0, force, np.nan)
+        curves[name] = force
+        if reference is None:
+            reference = _values(frame, signals, "force_reference")
+    figures = {"comparison_force.png": tracking_figure(curves, time, reference,
+                                                       title or "force tracking, every controller (nominal cable)")}
+    pair = {k: v for k, v in curves.items() if k in PAPER_PAIR}
+    if len(pair) == 2:
+        figures["rls_vs_general.png"] = tracking_figure(pair, time, reference,
+                                                        "RLS impedance against general impedance (nominal cable)")
+    return figures

@@ -1,0 +1,282 @@
+"""`cosim compare`: every force controller on the same plant over a seeded Monte Carlo of cables,
+summarised like the paper's Table 2 — with confidence intervals and paired tests instead of an
+expert rating. The comparison is a sweep (:mod:`cosim.sweep`): a random design of cables whose
+variants are the controllers, so it runs on the same executors (serial, pool, Dask), resumes, shows
+a progress bar and lands in a sweep folder that ``cosim report`` reads.
+
+Each trial draws one cable (the same for every controller), parameter by parameter in this order:
+
+| parameter | distribution | source |
+|---|---|---|
+| insulation_thickness | uniform 2.5–3.4 mm | DESIGN.md range (thin / normal 10 kV) |
+| k_insulation | log-uniform 3e4–1e5 N/m | DESIGN.md insulation contact range (upper part) |
+| k_conductor | log-uniform 1e6–1e7 N/m | DESIGN.md conductor contact range |
+| unevenness_amplitude | uniform 0–0.1 | chosen |
+| the controller's insulation_thickness_measured | the true thickness + N(0, 10 µm), where the scenario's controller uses the depth stop | the stripper's diameter measurement |
+
+and the cable's ``seed`` (the phase of its unevenness) is the trial number + 1.
+
+The folder holds ``trials/`` (the Monte Carlo sweep) and ``nominal/`` (every controller on the
+scenario's own cable, for the figures), and ``runs.csv``, ``table.csv``, ``table.md`` and the
+figures. Table columns: accuracy = successes / attempts with a 95 % Wilson interval; efficiency =
+mean stripped length per operation time [m/min]; stability = mean of the objective stability score
+of :mod:`cosim.wirestripper.metrics`; force RMSE [N] mean; and the p-value of a two-sided Wilcoxon
+signed-rank test, paired by trial, of each controller's force RMSE against the RLS-impedance
+controller's (:mod:`cosim.stats`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+REFERENCE_CONTROLLER = "rls_impedance"
+# the cable population of the comparison, in draw order (see the module docstring)
+CABLE_POPULATION = {
+    "insulation_thickness": {"min": 2.5e-3, "max": 3.4e-3},
+    "k_insulation": {"min": 3e4, "max": 1e5, "log": True},
+    "k_conductor": {"min": 1e6, "max": 1e7, "log": True},
+    "unevenness_amplitude": {"min": 0.0, "max": 0.1},
+}
+THICKNESS_MEASUREMENT_STD = 10e-6  # [m] the stripper's diameter measurement (judgement; see issue 10)
+TABLE_METRICS = ["efficiency_m_per_min", "stability_score", "force_rmse_N", "conductor_damage_m"]
+
+
+def controller_names() -> list[str]:
+    """Every registered force controller, the paper's method first."""
+    from ..blocks import BLOCKS
+    from .controllers import ForceController
+
+    names = [name for name, cls in BLOCKS.items() if issubclass(cls, ForceController)]
+    return sorted(names, key=lambda n: (n != REFERENCE_CONTROLLER, n != "general_impedance", n))
+
+
+def parts(structure) -> tuple[str, str]:
+    """(the force controller's component, the cable's component) of a wire-stripper scenario: the
+    block that is a ForceController, and the component of the analysis's force signal."""
+    from ..checks import ScenarioError
+    from .controllers import ForceController
+
+    controllers = [c.name for c in structure.components.values()
+                   if c.kind == "block" and issubclass(c.model.block_class, ForceController)]
+    force = structure.analysis.signals.get("force") if structure.analysis.kind == "wire_stripper" else None
+    if len(controllers) != 1 or force is None:
+        raise ScenarioError(structure.scenario.path, "components", "a comparison needs a wire-stripper scenario "
+                            "([analysis] kind = \"wire_stripper\") with exactly one force controller block; found "
+                            f"{controllers or 'none'}")
+    return controllers[0], force.split(".", 1)[0]
+
+
+def controller_variant(structure, controller: str) -> dict:
+    """The overrides that make `controller` the scenario's force controller: its block, and of the
+    scenario's controller parameters those the new block declares (an impedance controller's
+    estimate_surface means nothing to a PID)."""
+    from ..blocks import BLOCKS
+
+    name, _ = parts(structure)
+    declared = {spec.name for spec in BLOCKS[controller].declared_variables()}
+    given = structure.scenario.data["components"][name].get("parameters", {})
+    return {f"components.{name}.block": controller,
+            f"components.{name}.parameters": {k: v for k, v in given.items() if k in declared}}
+
+
+def with_controller(scenario, controller: str):
+    """The system structure of a wire-stripper scenario with `controller` as its force controller."""
+    from ..runner import structure_of
+
+    structure = structure_of(scenario)
+    return structure_of(structure, controller_variant(structure, controller))
+
+
+def comparison_specs(scenario, n: int = 20, seed: int = 0, controllers: list[str] | None = None) -> tuple[dict, dict]:
+    """The two sweep specs of a comparison: the trials (a random design of n cables drawn with
+    `seed`, every controller a variant) and the nominal runs (every controller on the scenario's own
+    cable)."""
+    from ..runner import structure_of
+
+    structure = structure_of(scenario)
+    controller, cable = parts(structure)
+    controllers = controllers or controller_names()
+    variants = {name: controller_variant(structure, name) for name in controllers}
+    parameters = {f"{cable}.{key}": dict(table) for key, table in CABLE_POPULATION.items()}
+    measured = f"{controller}.insulation_thickness_measured"
+    if structure.start_value(measured):  # the scenario uses the depth stop: the measurement has an error
+        parameters[measured] = {"distribution": "normal", "mean": 0.0, "std": THICKNESS_MEASUREMENT_STD,
+                                "plus": f"{cable}.insulation_thickness"}
+    path = str(Path(structure.scenario.path).resolve())
+    title = structure.title
+    trials = {"title": f"{title}: every controller on {n} cables", "scenario": path,
+              "design": {"kind": "random", "n": n, "seed": 1, "draw_seed": seed, "seed_parameter": f"{cable}.seed"},
+              "parameters": parameters, "variants": variants}
+    nominal = {"title": f"{title}: every controller on the nominal cable", "scenario": path,
+               "design": {"kind": "grid"}, "variants": variants}
+    return trials, nominal
+
+
+@dataclass
+class Comparison:
+    """The result of a comparison: the two sweeps, the table, and the folder."""
+
+    trials: object  # SweepResult
+    nominal: object  # SweepResult
+    table: pd.DataFrame
+    folder: Path
+
+    @property
+    def runs(self) -> pd.DataFrame:
+        return self.trials.summary
+
+    def nominal_frames(self) -> dict:
+        """Controller -> its frame on the scenario's own cable."""
+        summary = self.nominal.summary
+        return {row.variant: self.nominal.frame(row.run_id) for _, row in summary.iterrows() if row.frame_file}
+
+    def figures(self) -> dict:
+        from ..runner import structure_of
+        from .plots import comparison_figures
+
+        structure = structure_of(self.trials.manifest["scenario_file"])
+        return comparison_figures(self.nominal_frames(), structure.analysis.signals)
+
+    def _ipython_display_(self):
+        from IPython.display import Image, Markdown, display
+
+        from ..plots import png_bytes
+
+        display(Markdown(format_table(self.table)))
+        for fig in self.figures().values():
+            display(Image(data=png_bytes(fig), format="png"))
+
+
+def compare(scenario, n: int = 20, seed: int = 0, controllers: list[str] | None = None, *, executor="pool",
+            workers: int | None = None, address=None, folder: str | Path | None = None, resume: bool = False,
+            overwrite: bool = False, retry_failed: bool = False, progress="auto") -> Comparison:
+    """Run every controller (or `controllers`) on n seeded cables and on the nominal cable, as two
+    sweeps into `folder` (default results/compare_<scenario>); writes the table and figures."""
+    from ..runner import structure_of
+    from ..sweep import load_spec, sweep
+
+    structure = structure_of(scenario)
+    folder = Path(folder) if folder is not None else Path("results") / f"compare_{structure.name}"
+    trials_spec, nominal_spec = comparison_specs(structure, n, seed, controllers)
+    kwargs = dict(executor=executor, workers=workers, address=address, resume=resume, overwrite=overwrite,
+                  retry_failed=retry_failed, progress=progress)
+    trials = sweep(load_spec(trials_spec), folder=folder / "trials", **kwargs)
+    nominal = sweep(load_spec(nominal_spec), folder=folder / "nominal", **kwargs)
+    comparison = Comparison(trials, nominal, summarise(trials.summary), folder)
+    write(comparison)
+    return comparison
+
+
+def summarise(runs: pd.DataFrame) -> pd.DataFrame:
+    """The paper's Table 2 from the trials' summary: one row per controller."""
+    from ..stats import variant_table
+
+    variants = list(dict.fromkeys(runs["variant"]))
+    reference = REFERENCE_CONTROLLER if REFERENCE_CONTROLLER in variants else variants[0]
+    table = variant_table(runs, TABLE_METRICS, outcome="success", reference=reference)
+    return pd.DataFrame({
+        "controller": table.variant,
+        "attempts": table.runs,
+        "failed_runs": table.failed_runs,
+        "accuracy_pct": 100.0 * table.success_rate,
+        "accuracy_ci95_low_pct": 100.0 * table.success_ci95_low,
+        "accuracy_ci95_high_pct": 100.0 * table.success_ci95_high,
+        "efficiency_m_per_min": table.efficiency_m_per_min,
+        "stability_score": table.stability_score,
+        "force_rmse_N": table.force_rmse_N,
+        "conductor_damage_um": 1e6 * table.conductor_damage_m,
+        "wilcoxon_p_rmse_vs_rls": table[f"force_rmse_N_p_vs_{reference}"],
+    })
+
+
+def format_table(table: pd.DataFrame) -> str:
+    """Markdown table in the layout of the paper's Table 2."""
+    lines = ["| controller | accuracy % (95 % CI) | efficiency m/min | stability (0–10) | force RMSE N | "
+             "p (RMSE vs RLS) | failed runs |",
+             "|---|---|---|---|---|---|---|"]
+    for _, r in table.iterrows():
+        p = "—" if math.isnan(r.wilcoxon_p_rmse_vs_rls) else f"{r.wilcoxon_p_rmse_vs_rls:.3g}"
+        accuracy = "—" if math.isnan(r.accuracy_pct) else (
+            f"{r.accuracy_pct:.1f} ({r.accuracy_ci95_low_pct:.1f}–{r.accuracy_ci95_high_pct:.1f})")
+        efficiency = "—" if not r.efficiency_m_per_min > 0 else f"{r.efficiency_m_per_min:.3f}"
+        # no score: the force never came within 5 % of its reference, so there is no ripple to rate
+        stability = "—" if math.isnan(r.stability_score) else f"{r.stability_score:.2f}"
+        lines.append(f"| {r.controller} | {accuracy} | {efficiency} | {stability} | "
+                     f"{r.force_rmse_N:.2f} | {p} | {r.failed_runs} |")
+    return "\n".join(lines)
+
+
+def write(comparison: Comparison) -> list[Path]:
+    from ..plots import save
+
+    folder = comparison.folder
+    folder.mkdir(parents=True, exist_ok=True)
+    files = [folder / "runs.csv", folder / "table.csv", folder / "table.md"]
+    comparison.runs.to_csv(files[0], index=False)
+    comparison.table.to_csv(files[1], index=False)
+    files[2].write_text(format_table(comparison.table) + "\n")
+    files += save(comparison.figures(), folder)
+    return files
+
+
+# ---- command line -------------------------------------------------------------------------------------
+
+
+def add_command(sub) -> None:
+    """`cosim compare`, added to the cosim command line by the application."""
+    from ..sweep.cli import add_executor_arguments
+
+    p = sub.add_parser(
+        "compare",
+        help="every controller on a seeded Monte Carlo of cables: a table like the paper's Table 2",
+        description="Run every force controller (or --controllers) on the same plant over N seeded cable "
+        "variations (insulation thickness 2.5-3.4 mm, insulation and conductor stiffness, unevenness) as a "
+        "sweep with the controllers as variants (serial, process pool or Dask; --resume continues), and print "
+        "and save a table like the paper's Table 2: accuracy (successes/attempts, 95%% Wilson interval), "
+        "efficiency m/min, an objective stability score, force RMSE and the p-value of a paired Wilcoxon "
+        "signed-rank test of RLS-impedance against each baseline. Writes trials/ and nominal/ (sweep folders), "
+        "runs.csv, table.csv, table.md and figures.",
+    )
+    p.add_argument("scenario", help="scenario file, e.g. scenarios/full_operation.toml")
+    p.add_argument("-n", type=int, default=20, help="number of cables (default 20)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the cable draw (default 0)")
+    p.add_argument("--controllers", help="comma-separated subset, e.g. rls_impedance,pid_force")
+    p.add_argument("-o", "--output", help="output folder (default results/compare_<scenario>)")
+    add_executor_arguments(p)
+    p.set_defaults(func=command)
+
+
+def command(args) -> int:
+    """Exit 0 when every run completed, 1 when some failed, 2 for a mistake, 130 when interrupted."""
+    import sys
+
+    from ..checks import ScenarioError
+    from ..sweep import SweepError
+
+    try:
+        names = controller_names()
+        controllers = args.controllers.split(",") if args.controllers else None
+        for name in controllers or []:
+            if name not in names:
+                print(f"cosim compare: unknown controller '{name}'; the controllers are {names}", file=sys.stderr)
+                return 2
+        if args.n < 1:
+            print(f"cosim compare: -n must be at least 1, got {args.n}", file=sys.stderr)
+            return 2
+        executor = "dask" if args.dask else (args.executor or "pool")
+        comparison = compare(args.scenario, n=args.n, seed=args.seed, controllers=controllers, executor=executor,
+                             workers=args.workers, address=args.dask, folder=args.output, resume=args.resume,
+                             overwrite=args.overwrite, retry_failed=args.retry_failed,
+                             progress=False if args.quiet else "auto")
+    except (ScenarioError, SweepError) as exc:
+        print(f"cosim compare: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    print(format_table(comparison.table))
+    print(f"wrote {comparison.folder}/ (trials/, nominal/, runs.csv, table.csv, table.md, figures)")
+    return 0 if (comparison.runs.status == "ok").all() else 1

@@ -1,0 +1,29 @@
+/* SpringDamper equations for the shared framework; specification: SpringDamper.mo. No states. */
+#include "fmu_framework.h"
+
+fmi2Status model_check_parameters(ModelInstance *m) {
+    (void)m; /* k > 0 and d >= 0 are checked by the table */
+    return fmi2OK;
+}
+
+void model_initialize(ModelInstance *m) { (void)m; /* no states, no calculated parameters */ }
+
+void model_begin_step(ModelInstance *m) { (void)m; }
+
+void model_derivatives(const ModelInstance *m, double t, const double *x, double *dx) {
+    (void)m; /* no states: never called with any */
+    (void)t;
+    (void)x;
+    (void)dx;
+}
+
+void model_after_substep(ModelInstance *m, double t) {
+    (void)m;
+    (void)t;
+}
+
+void model_update_outputs(ModelInstance *m, double t) {
+    ModelVariables *v = &m->v;
+    (void)t;
+    v->f = -(v->k * v->x + v->d * v->v);
+}

@@ -2,7 +2,6 @@
 no numerical failure, force tracking before and after the tenfold stiffness jump, online adaptation,
 seeded sensor noise."""
 
-import math
 import re
 from pathlib import Path
 
@@ -60,12 +59,19 @@ def built(plant_fmus):
     return plant_fmus
 
 
+UNIT_SYMBOLS = {"1", "N", "m", "s", "V", "A", "kg", "rad"}
+
+
 def test_registered_with_documented_parameters():
+    """Every parameter of every baseline says what it is and has a unit written in known symbols."""
     for name in BASELINES:
         block = BLOCKS[name]("controller")
         own = [spec for spec in block.variables.values() if spec.causality == "parameter"]
+        assert len(own) > 10, name
         for spec in own:
-            assert spec.unit and spec.description, (name, spec.name)
+            assert len(spec.description.split()) >= 3, (name, spec.name)
+            symbols = set(re.split(r"[./()]", spec.unit)) - {""}
+            assert symbols <= UNIT_SYMBOLS, (name, spec.name, spec.unit)
 
 
 @pytest.mark.parametrize("block", BASELINES)
@@ -133,4 +139,5 @@ def test_sensor_noise_is_seeded(block):
     a, b, c = forces(3.0), forces(3.0), forces(4.0)
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
     assert not np.array_equal(a[0], c[0])
-    assert math.isfinite(float(np.sum(c[1])))
+    for measured, true in (a, c):  # the noise of the given standard deviation, on top of the true force
+        assert 0.4 < np.std(measured - true) < 0.6

@@ -89,10 +89,15 @@ def test_full_operation_cuts_through_without_damaging_the_conductor():
 
 @pytest.mark.parametrize("controller", controller_names())
 def test_every_controller_runs_the_full_operation(controller):
+    """On the nominal cable every controller approaches, cuts through without touching the conductor,
+    holds, strips and retracts, and never presses harder than 1.25 times its 80 N reference."""
     result = cosim.run(with_controller(SCENARIOS / "full_operation.toml", controller), write_files=False)
-    plant = [c for c in result.frame.columns if c.split(".")[0] in ("motor", "gear", "cable")]
-    assert result.ok and np.isfinite(result.frame[plant + ["controller.u"]].to_numpy()).all()
-    assert result.frame.index[-1] == 13.0
+    frame, m = result.frame, result.metrics
+    assert result.ok and frame.index[-1] == 13.0
+    assert list(dict.fromkeys(frame["controller.phase"])) == [0.0, 1.0, 2.0, 3.0]
+    assert m["residue_m"] <= 50e-6 and m["conductor_damage_m"] == 0.0 and m["stripped_length_m"] > 0.03
+    assert m["success"] == 1.0 and m["peak_force_N"] < 1.25 * 80.0
+    assert abs(frame["gear.x"].iloc[-1]) < 1e-4  # back at the start
 
 
 def test_sensor_options_are_honoured():

@@ -340,3 +340,55 @@ def test_cosim_sweep_and_report_have_useful_help():
                               timeout=120)
         assert proc.returncode == 0 and "usage: cosim " + command in proc.stdout
         assert "--output" in proc.stdout
+
+
+# ---- cosim compare: a sweep on the pool and on Dask ----------------------------------------------
+
+
+def run_on_a_terminal(args: list[str], timeout: float = 600) -> tuple[int, str]:
+    """Run a command with its stderr on a pseudo-terminal (a progress bar draws only there)."""
+    import pty
+
+    master, slave = pty.openpty()
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=slave, cwd=ROOT)
+    os.close(slave)
+    chunks = []
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            data = os.read(master, 65536)
+        except OSError:  # the child closed its end
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(master)
+    return proc.wait(timeout=60), b"".join(chunks).decode("utf-8", "replace")
+
+
+def test_compare_runs_on_the_pool_and_on_dask_with_progress_and_resume(tmp_path):
+    jump = ROOT / "scenarios" / "constant_force_stiffness_jump.toml"
+    base = [sys.executable, "-m", "cosim.cli", "compare", str(jump), "-n", "2", "--controllers",
+            "rls_impedance,pid_force", "-j", "2"]
+    code, terminal = run_on_a_terminal(base + ["-o", str(tmp_path / "pool")])
+    assert code == 0, terminal
+    assert "process pool of 2 workers" in terminal and "100%" in terminal and "4/4" in terminal  # tqdm's bar
+    dask = subprocess.run(base + ["--dask", "local", "-o", str(tmp_path / "dask")], capture_output=True, text=True,
+                          timeout=600, cwd=ROOT)
+    assert dask.returncode == 0, dask.stderr
+    assert "Dask: 2 worker threads" in dask.stderr and "runs/min" in dask.stderr  # progress lines off a terminal
+    assert (tmp_path / "pool" / "table.csv").read_text() == (tmp_path / "dask" / "table.csv").read_text()
+    trials = tmp_path / "pool" / "trials"
+    lines = (trials / sweep_module.SUMMARY_FILE).read_bytes()
+    frames = {p.name: p.stat().st_mtime_ns for p in (trials / "runs").iterdir()}
+    again = subprocess.run(base + ["-o", str(tmp_path / "pool"), "--resume"], capture_output=True, text=True,
+                           timeout=600, cwd=ROOT)
+    assert again.returncode == 0, again.stderr
+    assert (trials / sweep_module.SUMMARY_FILE).read_bytes() == lines  # nothing recomputed
+    assert {p.name: p.stat().st_mtime_ns for p in (trials / "runs").iterdir()} == frames
+    assert again.stdout.splitlines()[:4] == dask.stdout.splitlines()[:4]  # the same table
+    refused = subprocess.run(base + ["-o", str(tmp_path / "pool")], capture_output=True, text=True, timeout=600,
+                             cwd=ROOT)
+    assert refused.returncode == 2 and "--resume" in refused.stderr and "Traceback" not in refused.stderr
+    text, _ = cosim.report.report(trials)
+    assert "## Variants" in text and "| rls_impedance | 2 | 0 |" in text

@@ -28,15 +28,21 @@ class Progress:
         if self.mode == "bar":
             from tqdm import tqdm
 
-            width = shutil.get_terminal_size((100, 24)).columns  # a terminal that reports 0 columns: 100
+            # a terminal that reports a size of 0 x 0 (a pseudo-terminal, some CI consoles) would hide the
+            # bar (tqdm draws no bar below the last of 0 rows): 100 x 24 then
+            size = shutil.get_terminal_size((100, 24))
             self.bar = tqdm(total=total, initial=initial, unit="run", file=self.stream, smoothing=0.1,
-                            ncols=width if width > 0 else 100, desc="sweep")
+                            ncols=size.columns if size.columns > 0 else 100,
+                            nrows=size.lines if size.lines > 0 else 24, desc="sweep")
         elif self.mode == "log" and total > initial:
             self.log(f"{total - initial} runs to do ({initial} of {total} already finished)")
 
     def log(self, text: str):
         if self.mode in ("log", "bar"):
-            (self.bar.write if self.bar else lambda t: print(t, file=self.stream, flush=True))(f"[sweep] {text}")
+            if self.bar is not None:
+                self.bar.write(f"[sweep] {text}", file=self.stream)
+            else:
+                print(f"[sweep] {text}", file=self.stream, flush=True)
 
     def update(self, row: dict):
         self.done += 1

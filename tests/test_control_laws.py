@@ -1,0 +1,347 @@
+"""Each controller's law, sample by sample, against an independent computation of what it should
+output: the blocks are driven directly with chosen measurements (no plant), and the expected voltage
+is computed here from the law's equations with independent pieces — scipy's grid interpolation for
+the fuzzy rule bases, scipy's B-splines and numerical integration for the wavelet, numpy's least
+squares for the RLS identification — so that a wrong sign, weight, table entry or update is seen."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+from scipy.interpolate import BSpline, RegularGridInterpolator
+
+import cosim
+from cosim.blocks import BLOCKS
+from cosim.wirestripper import baselines
+from cosim.wirestripper.controllers import FORCE_CONTROL, ImpedanceController
+
+DT = 1e-3
+F_REF = 20.0
+NODES = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
+
+
+class Driven:
+    """A controller block driven by hand: inputs f, x, f_ref at each sample, the voltage back."""
+
+    def __init__(self, name: str, **parameters):
+        self.block = BLOCKS[name]("controller")
+        self.out = np.zeros(1)
+        self.block.bind(["f", "x", "f_ref"], ["u"], self.out, [], np.zeros(0))
+        self.block.initialize(0.0, 100.0, parameters)
+        self.time = 0.0
+
+    def sample(self, f: float, x: float = 1.0e-3, f_ref: float = F_REF) -> float:
+        self.time += DT
+        self.block.input_values[:] = (f, x, f_ref)
+        self.block.evaluate(self.time)
+        return float(self.out[0])
+
+    def value(self, name: str) -> float:
+        return float(self.block.values[self.block.index[name]])
+
+
+# a force trace that crosses contact, rises past the reference and comes back: both error signs,
+# growing and shrinking, up to the fuzzy sets' saturation
+FORCES = [0.0, 0.2, 3.0, 8.0, 14.0, 19.0, 23.0, 27.0, 31.0, 28.0, 22.0, 18.0, 16.0, 17.5, 19.5, 20.5, 20.2, 19.9]
+
+
+def filtered_rates(errors, tau=2e-3):
+    """The baselines' error rate: a first-order filtered difference quotient, 0 at the first sample."""
+    alpha = 1.0 - math.exp(-DT / tau)
+    rates, rate = [0.0], 0.0
+    for previous, error in zip(errors, errors[1:]):
+        rate += alpha * ((error - previous) / DT - rate)
+        rates.append(rate)
+    return rates
+
+
+def pid_like(errors, rates, gains, u_limit=12.0, stall_force_per_volt=115.6):
+    """u = Kp e + I + Ki e dt + Kd ė, clamped, with I preloaded at contact with f_r / stall force per
+    volt and integrating Ki e dt unless the output saturates in the error's direction; `gains` gives
+    (Kp, Ki, Kd) for each sample."""
+    integral = F_REF / stall_force_per_volt
+    voltages = []
+    for e, de, (kp, ki, kd) in zip(errors, rates, gains):
+        unclamped = kp * e + integral + ki * e * DT + kd * de
+        u = min(max(unclamped, -u_limit), u_limit)
+        if u == unclamped or (unclamped > 0) != (e > 0):
+            integral += ki * e * DT
+        voltages.append(u)
+    return voltages
+
+
+def run_contact(name: str, **parameters):
+    """Drive a baseline over FORCES; returns the voltages from first contact on and the errors."""
+    driven = Driven(name, **parameters)
+    voltages = [driven.sample(f) for f in FORCES]
+    first = next(k for k, f in enumerate(FORCES) if f > 0.5)  # the contact_force default
+    return driven, voltages[first:], [F_REF - f for f in FORCES[first:]]
+
+
+def test_pid_force_law():
+    driven, voltages, errors = run_contact("pid_force")
+    kp, ki, kd = (driven.value(n) for n in ("kp", "ki", "kd"))
+    expected = pid_like(errors, filtered_rates(errors), [(kp, ki, kd)] * len(errors))
+    assert voltages == pytest.approx(expected, rel=1e-12, abs=1e-12)
+    assert voltages[0] > 0 > voltages[errors.index(min(errors))]  # push below f_r, back off above it
+
+
+def fuzzy_factor(table, e_n, de_n):
+    """A rule base's gain factor: bilinear interpolation of its 5 x 5 singletons over the triangular
+    sets' peaks, inputs saturated at ±1 (what weighted-average defuzzification of a triangular
+    partition of unity with product inference is)."""
+    grid = RegularGridInterpolator((NODES, NODES), np.array(table, dtype=float), method="linear")
+    return float(grid([[min(max(e_n, -1.0), 1.0), min(max(de_n, -1.0), 1.0)]])[0])
+
+
+def test_fuzzy_pid_law():
+    driven, voltages, errors = run_contact("fuzzy_pid")
+    kp, ki, kd, e_scale, rate_scale = (driven.value(n) for n in ("kp", "ki", "kd", "error_scale", "rate_scale"))
+    rates = filtered_rates(errors)
+    gains = [(kp * fuzzy_factor(baselines._FUZZY_KP, e / e_scale, de / rate_scale),
+              ki * fuzzy_factor(baselines._FUZZY_KI, e / e_scale, de / rate_scale),
+              kd * fuzzy_factor(baselines._FUZZY_KD, e / e_scale, de / rate_scale)) for e, de in zip(errors, rates)]
+    expected = pid_like(errors, rates, gains)
+    assert voltages == pytest.approx(expected, rel=1e-12, abs=1e-12)
+    assert driven.value("kp_adapted") == pytest.approx(gains[-1][0], rel=1e-12)
+
+
+def test_fuzzy_rule_bases_follow_their_rationale():
+    """The rule bases' stated design (baselines.py): point symmetry in (e, ė) -> (−e, −ė), nominal
+    gains at the set point with no rate, Kp larger while the error grows than while it closes, Ki
+    largest at the set point and small at large errors, Kd largest near the set point with a fast rate."""
+    kp, ki, kd = (np.array(t) for t in (baselines._FUZZY_KP, baselines._FUZZY_KI, baselines._FUZZY_KD))
+    for table in (kp, ki, kd):
+        assert np.array_equal(table, table[::-1, ::-1])
+    assert kp[2, 2] == 1.0 and kd[2, 2] == 1.0
+    assert kp[4, 4] > kp[4, 0] and kp[0, 0] > kp[0, 4]  # growing error: more gain than a closing one
+    assert ki[2, 2] == ki.max() and ki[0, 0] == ki.min() and ki[4, 2] < ki[2, 2]
+    assert kd[2, 0] == kd.max() and kd[0, 0] < kd[2, 0]
+
+
+def test_triangular_sets_are_a_partition_of_unity():
+    for z in np.linspace(-1.3, 1.3, 27):
+        i, w = baselines._triangular_pair(z)
+        membership = np.maximum(0.0, 1.0 - np.abs(min(max(z, -1.0), 1.0) - NODES) / 0.5)
+        assert membership.sum() == pytest.approx(1.0)
+        assert membership[i] == pytest.approx(1.0 - w, abs=1e-12) and membership[i + 1] == pytest.approx(w, abs=1e-12)
+
+
+def test_log_sliding_mode_law():
+    driven, voltages, errors = run_contact("log_sliding_mode")
+    p = {n: driven.value(n) for n in ("lam", "boundary_layer", "gain_initial", "gain_min", "gain_max", "gain_rate",
+                                       "gain_leak", "k_nominal", "speed_per_volt", "stall_force_per_volt")}
+    integral, gain, expected = 0.0, p["gain_initial"], []
+    for e in errors:  # f_ref constant: no feed-forward of its rate
+        s = e + p["lam"] * (integral + e * DT)
+        u_eq = F_REF / p["stall_force_per_volt"] + p["lam"] * e / (p["k_nominal"] * p["speed_per_volt"])
+        phi = p["boundary_layer"]
+        u_unclamped = u_eq + gain * float(np.clip(s / phi, -1.0, 1.0)) * math.log(1 + abs(s) / phi)
+        u = min(max(u_unclamped, -12.0), 12.0)
+        if u == u_unclamped or (u_unclamped > 0) != (s > 0):
+            integral += e * DT
+        if abs(s) > phi:
+            gain += p["gain_rate"] * (abs(s) / phi - 1.0) * DT
+        else:
+            gain -= p["gain_leak"] * (gain - p["gain_min"]) * DT
+        gain = min(max(gain, p["gain_min"]), p["gain_max"])
+        expected.append(u)
+    assert voltages == pytest.approx(expected, rel=1e-12, abs=1e-12)
+    assert driven.value("switching_gain") == pytest.approx(gain, rel=1e-12)
+
+
+def network_expected(driven, errors, basis):
+    """PI + Ŵᵀφ(z) with the σ-modified gradient law, for a tensor-product basis φ = b(z_e) b(z_ė)ᵀ."""
+    p = {n: driven.value(n) for n in ("kp", "ki", "error_scale", "rate_scale", "surface_rate_weight", "leakage",
+                                       "weight_limit", "adaptation_gain", "stall_force_per_volt")}
+    rates = filtered_rates(errors)
+    integral = F_REF / p["stall_force_per_volt"]
+    weights, voltages = None, []
+    for e, de in zip(errors, rates):
+        phi = np.outer(basis(np.clip(e / p["error_scale"], -1, 1)), basis(np.clip(de / p["rate_scale"], -1, 1)))
+        weights = np.zeros_like(phi) if weights is None else weights
+        u_nn = float(np.sum(weights * phi))
+        u_unclamped = p["kp"] * e + integral + p["ki"] * e * DT + u_nn
+        u = min(max(u_unclamped, -12.0), 12.0)
+        if u == u_unclamped or (u_unclamped > 0) != (e > 0):
+            integral += p["ki"] * e * DT
+        s = (e + p["surface_rate_weight"] * de) / p["error_scale"]
+        if u == u_unclamped or (u_unclamped > 0) != (s > 0):
+            g = p["adaptation_gain"] * DT
+            weights = np.clip(weights * (1 - g * p["leakage"]) + g * s * phi, -p["weight_limit"], p["weight_limit"])
+        voltages.append(u)
+    return voltages, weights
+
+
+def test_rbf_adaptive_law():
+    driven, voltages, errors = run_contact("rbf_adaptive")
+    width = driven.value("rbf_width")
+    expected, weights = network_expected(driven, errors, lambda z: np.exp(-(z - NODES) ** 2 / (2 * width ** 2)))
+    assert voltages == pytest.approx(expected, rel=1e-10, abs=1e-12)
+    assert driven.value("weight_norm") == pytest.approx(np.linalg.norm(weights), rel=1e-10)
+    assert driven.value("weight_norm") > 0  # it learned
+
+
+# ---- the cubic B-spline wavelet of Chui and Wang ---------------------------------------------------
+
+
+def cardinal_bspline(order: int):
+    """N_m on [0, m] from scipy (an implementation independent of baselines._bspline)."""
+    return BSpline.basis_element(np.arange(order + 1.0), extrapolate=False)
+
+
+def chui_wang(x):
+    """ψ_4 from its two-scale relation with scipy's B-splines: Σ q_n N_4(2x − n)."""
+    n8, n4 = cardinal_bspline(8), cardinal_bspline(4)
+    q = [(-1) ** n / 8.0 * sum(math.comb(4, l) * np.nan_to_num(n8(n - l + 1.0)) for l in range(5)) for n in range(11)]
+    return sum(qn * np.nan_to_num(n4(2.0 * np.asarray(x, dtype=float) - n)) for n, qn in enumerate(q))
+
+
+def test_cardinal_bspline_matches_scipy():
+    for order in (1, 2, 4, 8):
+        xs = np.linspace(-0.5, order + 0.5, 97) + 1e-3  # off the knots (scipy closes the last interval)
+        ours = np.array([baselines._bspline(order, x) for x in xs])
+        assert ours == pytest.approx(np.nan_to_num(cardinal_bspline(order)(xs)), abs=1e-12)
+
+
+def test_wavelet_table_is_the_chui_wang_wavelet():
+    table, per_unit = baselines.chui_wang_wavelet_table()
+    xs = np.arange(len(table)) / per_unit
+    reference = chui_wang(xs)
+    assert table == pytest.approx(reference / np.max(np.abs(reference)), abs=1e-12)
+    # what makes it that wavelet: support [0, 7], symmetric about 3.5, four vanishing moments, and
+    # orthogonal to every shift of the scaling function N_4 (semi-orthogonality)
+    assert table[0] == pytest.approx(0.0, abs=1e-12) and table[-1] == pytest.approx(0.0, abs=1e-12)
+    assert table == pytest.approx(table[::-1], abs=1e-12)
+    norm = quad(lambda x: chui_wang(x) ** 2, 0, 7, limit=200, points=np.arange(0.5, 7, 0.5))[0]
+    for k in range(4):
+        moment = quad(lambda x: x ** k * chui_wang(x), 0, 7, limit=200, points=np.arange(0.5, 7, 0.5))[0]
+        assert abs(moment) < 1e-9 * 3.5 ** k * math.sqrt(norm)
+    n4 = cardinal_bspline(4)
+    for shift in range(-3, 7):
+        inner = quad(lambda x: chui_wang(x) * np.nan_to_num(n4(x - shift)), 0, 7, limit=200,
+                     points=np.arange(0.5, 7, 0.5))[0]
+        assert abs(inner) < 1e-9
+
+
+def test_wavelet_network_basis():
+    """The per-axis basis: the scaling node N_4(a z + 2)/N_4(2), the level-0 wavelets ψ(a z − k) and
+    the level-1 wavelets ψ(2 a z − k), ψ(x) = ψ_4(x + 3.5) normalised to a peak of 1."""
+    driven = Driven("bspline_wavelet_adaptive")
+    block = driven.block
+    a = driven.value("wavelet_dilation")
+    peak = np.max(np.abs(chui_wang(np.linspace(0, 7, 7001))))
+    psi = lambda x: chui_wang(x + 3.5) / peak  # noqa: E731
+    n4 = cardinal_bspline(4)
+    out = np.zeros(block.basis_size)
+    for z in np.linspace(-1, 1, 41):
+        block.basis_axis(z, out)
+        expected = [float(np.nan_to_num(n4(a * z + 2.0))) / float(n4(2.0))]
+        expected += [float(psi(a * z - k)) for k in range(-2, 3)] + [float(psi(2 * a * z - k)) for k in range(-4, 5)]
+        assert out == pytest.approx(expected, abs=2e-5)  # the table is interpolated linearly at 200 points per unit
+
+
+def test_bspline_wavelet_adaptive_law():
+    driven, voltages, errors = run_contact("bspline_wavelet_adaptive")
+    block = driven.block
+    buffer = np.zeros(block.basis_size)
+
+    def basis(z):
+        block.basis_axis(float(z), buffer)
+        return buffer.copy()
+
+    expected, weights = network_expected(driven, errors, basis)
+    assert voltages == pytest.approx(expected, rel=1e-10, abs=1e-12)
+    assert driven.value("weight_norm") == pytest.approx(np.linalg.norm(weights), rel=1e-10) and weights.any()
+
+
+# ---- the impedance controllers ---------------------------------------------------------------------
+
+
+def test_rls_with_unit_forgetting_is_least_squares():
+    """With λ = 1 and a vast P0, recursive least squares is the least-squares fit of all samples:
+    k for f = k (x − x_e) with x_e known, and (k, c) of f = k x + c with the surface estimated."""
+    rng = np.random.default_rng(5)
+    x = 1.0e-3 + np.sort(rng.uniform(20e-6, 400e-6, 60))
+    f = 6.2e4 * (x - 1.0e-3) + rng.normal(0.0, 0.3, len(x))
+    for estimate_surface in (0.0, 1.0):
+        block = BLOCKS["rls_impedance"]("c")
+        block.bind(["f", "x", "f_ref"], ["u"], np.zeros(1), [], np.zeros(0))
+        block.initialize(0.0, 1.0, {"forgetting": 1.0, "forgetting_max": 1.0, "change_factor": 1e12,
+                                    "estimate_surface": estimate_surface, "p_initial": 1e14})
+        for xi, fi in zip(x, f):
+            block._rls_update(float(xi), float(fi))
+        if estimate_surface:
+            (k, c), *_ = np.linalg.lstsq(np.column_stack([x, np.ones_like(x)]), f, rcond=None)
+            assert block.k_hat == pytest.approx(k, rel=1e-6)
+            assert block.x_e == pytest.approx(-c / k, abs=1e-9)
+        else:
+            k = float(np.sum((x - 1e-3) * f) / np.sum((x - 1e-3) ** 2))
+            assert block.k_hat == pytest.approx(k, rel=1e-6)
+
+
+def test_impedance_filter_is_implicit_euler_of_its_equation():
+    """m ë + b ė + k e = f_r − f integrated by implicit Euler, x_r = f_r/k̂ + x_e, and the command
+    x_d = x_r + x_f handed to the position loop, for the general impedance controller (k̂, x_e fixed)."""
+    driven = Driven("general_impedance")
+    p = {n: driven.value(n) for n in ("m_impedance", "b_impedance", "k_impedance", "k_env_initial",
+                                       "surface_position", "kp_position", "ki_position")}
+    forces = [0.0, 1.0, 4.0, 9.0, 15.0, 21.0, 24.0, 22.0, 20.5]
+    commands, x_fs, x = [], [], 0.0  # the blade starts at 0, where the command starts
+    for f in forces:
+        driven.sample(f, x)
+        commands.append(driven.value("x_d"))
+        x_fs.append(driven.value("x_f"))
+        x = commands[-1]  # a servo that follows its command: the voltage never saturates, the filter runs
+    assert max(abs(driven.block.loop.last_error), 0) < 1e-4
+    first = next(k for k, f in enumerate(forces) if f > 0.5)
+    x_r = F_REF / p["k_env_initial"] + p["surface_position"]
+    # at contact the filter starts where the command is (continuity): x_f = x_d(before) − x_r, v_f = 0
+    x_f, v_f = commands[first - 1] - x_r, 0.0
+    m, b, k = p["m_impedance"], p["b_impedance"], p["k_impedance"]
+    for j in range(first, len(forces)):
+        drive = F_REF - forces[j]
+        v_f = (m * v_f + DT * (drive - k * x_f)) / (m + DT * b + DT * DT * k)
+        x_f += DT * v_f
+        assert x_fs[j] == pytest.approx(x_f, rel=1e-12, abs=1e-18)
+        assert commands[j] == pytest.approx(x_r + x_f, rel=1e-12)
+    assert driven.value("x_r") == pytest.approx(x_r, rel=1e-15)
+
+
+@pytest.mark.parametrize("block", ["rls_impedance", "pid_force"])
+def test_first_contact_locates_the_surface(block):
+    """At first contact the surface is where the blade is, less the indentation the contact force made
+    on the assumed stiffness: x − f/k_env_initial, recorded once; on the nominal cable of the
+    constant-force scenario (k_insulation = k_env_initial, no unevenness) that is the cable's surface,
+    its `gap`, within the bending and one sample's travel."""
+    result = cosim.run("scenarios/constant_force_stiffness_jump.toml",
+                       {"components.controller.block": block, "simulation.stop": 1.0}, write_files=False)
+    frame = result.frame
+    phase = frame["controller.phase"].to_numpy()
+    first = int(np.argmax(phase == FORCE_CONTROL))
+    row = frame.iloc[first]
+    k0 = BLOCKS[block].declared_variables()
+    k0 = next(v.start for v in k0 if v.name == "k_env_initial")
+    assert row["controller.surface_at_contact"] == pytest.approx(row["controller.x"] - row["controller.f_measured"] / k0,
+                                                                 rel=1e-15)
+    assert np.isnan(frame["controller.surface_at_contact"].iloc[first - 1])
+    assert (frame["controller.surface_at_contact"].iloc[first:] == row["controller.surface_at_contact"]).all()
+    gap = result.structure.start_value("cable.gap")
+    assert abs(row["controller.surface_at_contact"] - gap) < 1e-6
+    if block == "rls_impedance":  # with estimate_surface the identified x_e starts there as well
+        estimated = cosim.run("scenarios/constant_force_stiffness_jump.toml",
+                              {"controller.estimate_surface": 1.0, "simulation.stop": 1.0},
+                              write_files=False).frame.iloc[first]
+        assert estimated["controller.surface_estimate"] == pytest.approx(
+            estimated["controller.x"] - estimated["controller.f_measured"] / k0, rel=1e-12)
+
+
+def test_general_impedance_ignores_identification_switches():
+    driven = Driven("general_impedance", identify=1.0, estimate_surface=1.0, schedule_gains=1.0)
+    for f in FORCES:
+        driven.sample(f, 1.0e-3 + f / 5e4)
+    assert driven.value("k_env_estimate") == driven.value("k_env_initial")
+    assert isinstance(driven.block, ImpedanceController) and driven.value("identify") == 0.0

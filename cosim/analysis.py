@@ -60,10 +60,6 @@ class Analysis:
         """File name -> Figure."""
         raise NotImplementedError
 
-    def metric_units(self, metrics: dict) -> dict[str, str]:
-        """The unit of each metric (default: from the name's suffix, e.g. _N, _m, _s, _pct)."""
-        return {name: unit_of_metric(name, self.structure.units) for name in metrics}
-
 
 SUFFIX_UNITS = [("_m_per_min", "m/min"), ("_pct", "%"), ("_Ns", "N.s"), ("_N", "N"), ("_V", "V"), ("_s", "s"),
                 ("_m", "m")]

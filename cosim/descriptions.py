@@ -9,7 +9,7 @@ checking hundreds of design points reads each FMU once.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 
@@ -54,7 +54,6 @@ class ModelDescription:
     fmi: object = None  # fmpy's parsed model description (FMUs), reused by the slave
     block_class: type | None = None  # the PythonBlock subclass (blocks)
     sampled: bool = False  # a sampled Python block: evaluated at every communication point
-    extras: dict = field(default_factory=dict)
 
     @property
     def evaluates_at_communication_points(self) -> bool:

@@ -224,7 +224,7 @@ class Execution:
 
         sources.sort(key=lambda key: not is_continuous(key))  # stable: declaration order otherwise
         n_signals = len(sources)
-        self.n_continuous = nc = sum(1 for key in sources if is_continuous(key))
+        nc = sum(1 for key in sources if is_continuous(key))  # the continuous signals come first
         self.signal_index = {key: k for k, key in enumerate(sources)}
         self.outputs = np.zeros(n_signals)  # y at the current communication point
         self.extrapolated = np.zeros(n_signals)  # what the inputs of a step are taken from
@@ -270,18 +270,23 @@ class Execution:
                 output_signals=np.array([self.signal_index[(comp.name, v)] for v in outs], dtype=np.intp),
                 output_buffer=buffer)
         self._stepping = [self._plans[name] for name in self.order]
-        self._jacobi_readers = [plan for plan in self._stepping if plan.component.name not in self.ft_order]
+        # Jacobi reads the outputs of the components that do not feed through after all have stepped:
+        # (multiple, read_outputs, output_signals, output_buffer), unpacked in the loop
+        self._jacobi_readers = [(plan.multiple, plan.read_outputs, plan.output_signals, plan.output_buffer)
+                                for plan in self._stepping if plan.component.name not in self.ft_order]
         self._feedthrough_plan = [FeedthroughPlan(plan.component, plan.sources, plan.inputs, plan.component.evaluate,
                                                   plan.output_signals, plan.output_buffer)
                                   for plan in (self._plans[name] for name in self.ft_order)]
-        # (record, multiple): a multi-rate component is read only at its own communication points
-        self._recorders = [(c.record, settings.step_multiples.get(c.name, 1)) for c in self.components
-                           if rec_by_comp[c.name]]
+        # a multi-rate component is recorded only at its own communication points (held in between)
+        recorders = [(c.record, settings.step_multiples.get(c.name, 1)) for c in self.components if rec_by_comp[c.name]]
+        self._recorders = [record for record, multiple in recorders if multiple == 1]
+        self._multirate_recorders = [(record, multiple) for record, multiple in recorders if multiple > 1]
         self._weights = {(order, m): extrapolation_weights(order, m) for order in range(3)
                          for m in {1, *[plan.multiple for plan in self._stepping]}}
         self._gauss_seidel = gauss_seidel
         self.events = structure.events  # sorted by step, then declaration order
-        self._next_event = 0
+        self._next_event = 0  # index into self.events
+        self._next_event_step = self.events[0].step if self.events else -1
         self.rows_written = 0
 
     # -- running --
@@ -292,6 +297,13 @@ class Execution:
             comp.initialize(s.start, s.stop, self.start_values.get(comp.name, {}))
             self._publish(self._plans[comp.name])
         self._evaluate_feedthrough(s.start)
+        # the other components get their inputs at t0 too (their outputs do not depend on them), so
+        # that the first recorded row shows the inputs they start from, not their start values
+        take = self.outputs.take
+        for plan in self._stepping:
+            if plan.component.name not in self.ft_order and len(plan.inputs):
+                take(plan.sources, out=plan.inputs)
+                plan.component.evaluate(s.start)
 
     def _publish(self, plan: StepPlan) -> None:
         self.outputs.put(plan.output_signals, plan.output_buffer)
@@ -309,6 +321,7 @@ class Execution:
         s = self.settings
         H, t0, n = s.step, s.start, self.n_steps
         self._next_event = 0  # a second run replays every event
+        self._next_event_step = self.events[0].step if self.events else -1
         try:
             self.initialize()
             for k in range(n):
@@ -322,7 +335,7 @@ class Execution:
 
     def _macro_step(self, k: int, t: float, t_next: float, H: float) -> None:
         # 1. events at the macro-step boundary t_k
-        if self._next_event < len(self.events) and self.events[self._next_event].step == k:
+        if k == self._next_event_step:
             self._apply_events(k, t)
         # 2. record the values at t_k
         if k % self.settings.decimation == 0:
@@ -367,10 +380,10 @@ class Execution:
                 read_outputs()
                 put(output_signals, output_buffer)
         if not self._gauss_seidel:
-            for plan in self._jacobi_readers:  # feed-through components are read in step 5
-                if (k + 1) % plan.multiple == 0:
-                    plan.read_outputs()
-                    put(plan.output_signals, plan.output_buffer)
+            for m, read_outputs, output_signals, output_buffer in self._jacobi_readers:  # feed-through: step 5
+                if (k + 1) % m == 0:
+                    read_outputs()
+                    put(output_signals, output_buffer)
         # 5. direct feed-through at t_k+1, then the finiteness check
         self._evaluate_feedthrough(t_next)
         if not math.isfinite(np.dot(outputs, self._zero_probe)):
@@ -389,6 +402,7 @@ class Execution:
             ev = events[self._next_event]
             self._next_event += 1
             self.by_name[ev.component].set_value(ev.variable, ev.value, t)
+        self._next_event_step = events[self._next_event].step if self._next_event < len(events) else -1
         for plan in self._stepping:  # an event may change an output at once (a gain, a scale)
             if plan.component.name not in self.ft_order and k % plan.multiple == 0:
                 plan.read_outputs()
@@ -398,7 +412,9 @@ class Execution:
     def _record_row(self, k: int) -> None:
         if k % self.settings.decimation:
             return
-        for record, multiple in self._recorders:
+        for record in self._recorders:
+            record()
+        for record, multiple in self._multirate_recorders:
             if k % multiple == 0:  # else its staged values (those of its last communication point) stay
                 record()
         np.copyto(self._record_rows[k // self.settings.decimation], self._stage)

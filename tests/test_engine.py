@@ -65,6 +65,10 @@ def test_a_generic_two_fmu_scenario_gets_generic_metrics_and_figures(test_fmus, 
     assert metrics["mass.x:mean"] == pytest.approx(frame["mass.x"].mean(), rel=1e-12)
     assert metrics["spring.f:max"] == pytest.approx(frame["spring.f"].max(), rel=1e-12)
     assert not any(key.startswith(("force", "success", "residue")) for key in metrics)  # no stripping metrics
+    # the first row shows the inputs every component starts from: its sources' values at t0
+    for source, target in (("spring.f", "mass.f"), ("mass.x", "spring.x"), ("mass.v", "spring.v")):
+        assert frame[target].iloc[0] == frame[source].iloc[0], target
+    assert frame["spring.f"].iloc[0] == pytest.approx(-100.0 * X0)
     # one figure per component, drawn (not blank)
     from matplotlib.image import imread
 

@@ -345,3 +345,40 @@ def test_general_impedance_ignores_identification_switches():
         driven.sample(f, 1.0e-3 + f / 5e4)
     assert driven.value("k_env_estimate") == driven.value("k_env_initial")
     assert isinstance(driven.block, ImpedanceController) and driven.value("identify") == 0.0
+
+
+def test_sensor_model_adds_the_seeded_noise_then_quantizes():
+    """f_measured = q·round((f + σ z_k)/q), z_k the standard normals of numpy's generator seeded with
+    noise_seed, one per sample in order."""
+    sigma, q, seed = 0.5, 0.1, 7
+    driven = Driven("pid_force", sensor_noise=sigma, quantization=q, noise_seed=float(seed))
+    z = np.random.default_rng(seed).standard_normal(len(FORCES) + 1)[1:]  # the first: the sample at t0
+    measured = []
+    for f in FORCES:
+        driven.sample(f)
+        measured.append(driven.value("f_measured"))
+    expected = q * np.floor((np.array(FORCES) + sigma * z) / q + 0.5)
+    assert measured == pytest.approx(expected.tolist(), abs=1e-12)
+
+
+def test_identification_stops_when_the_mean_force_meets_the_reference():
+    """Paper §3.3: RLS pauses once the sample-period mean force is within stop_tolerance of f_r, and
+    resumes when the error exceeds restart_tolerance."""
+    driven = Driven("rls_impedance")
+    for f in (0.0, 5.0, 12.0):  # contact, identifying while the force rises
+        driven.sample(f, 1.0e-3 + f / 5e4)
+    assert driven.value("identifying") == 1.0
+    driven.sample(F_REF, 1.0e-3 + F_REF / 5e4)  # the mean since the last update meets f_r exactly
+    assert driven.value("identifying") == 0.0
+    driven.sample(F_REF + 0.4, 1.0e-3 + F_REF / 5e4)  # within the restart tolerance (0.5 N): still paused
+    assert driven.value("identifying") == 0.0
+    driven.sample(F_REF + 0.6, 1.0e-3 + F_REF / 5e4)
+    assert driven.value("identifying") == 1.0 and driven.value("forgetting_factor") == driven.value("forgetting")
+
+
+def test_the_stop_rule_mean_counts_every_sample_since_the_last_update():
+    """Contact at exactly f_r: the mean of the one sample is f_r, so identification pauses at once."""
+    driven = Driven("rls_impedance")
+    driven.sample(0.0, 1.0e-3)
+    driven.sample(F_REF, 1.0e-3 + F_REF / 5e4)
+    assert driven.value("identifying") == 0.0 and driven.value("k_env_estimate") == driven.value("k_env_initial")

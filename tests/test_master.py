@@ -57,6 +57,9 @@ def test_time_is_step_count_times_h(tmp_path):
     times = result.frame.index.to_numpy()
     assert len(times) == 13001
     assert times[-1] == 13.0 and np.array_equal(times, np.round(np.arange(13001) * 1e-3, 12)) and times[1900] == 1.9
+    later = cosim.run(DEFAULT, {"simulation.start": 0.5, "simulation.stop": 1.5, "record.variables": ["gear.x"]},
+                      write_files=False).frame.index.to_numpy()
+    assert later[0] == 0.5 and later[-1] == 1.5 and len(later) == 1001 and later[400] == 0.9
 
 
 def test_event_applies_at_its_boundary_and_rows_are_stamped_with_their_time(tmp_path):
@@ -197,23 +200,34 @@ def test_extrapolation_weights_are_the_mean_of_the_extrapolation_polynomial(orde
     assert extrapolation_weights(order, m) == pytest.approx(expected, abs=1e-13)
 
 
-def oscillator_recursion(extrapolation: int, multiple: int, n: int, H: float, k=100.0, d=1.0, mass=1.0, x0=0.1):
+def oscillator_recursion(extrapolation: int, multiple: int, n: int, H: float, k=100.0, d=1.0, mass=1.0, x0=0.1,
+                         fresh: bool = False):
     """The oscillator scenario's co-simulation written out: the spring's force feeds through at
     every communication point; the mass steps over `multiple` macro steps with the mean of the
     extrapolated force (fewer past values at the start: lower order), which it integrates exactly
     (a constant force: a parabola), and its new state is known at the end of that step — held
-    until then. Rows (x, v, f) at t_0 .. t_n."""
+    until then. With `fresh` (Gauss-Seidel, the spring stepped first) the spring steps on the
+    extrapolated position and speed and the mass takes the force that gives as it is: a fresh input
+    is never extrapolated. Rows (x, v, f) at t_0 .. t_n."""
     x, v = x0, 0.0  # what the master knows of the mass
     state = (x, v)  # the mass's own state
     f = -(k * x + d * v)
     history, rows = [], []
     for step in range(n):
         rows.append((x, v, f))
-        history.append(f)
+        history.append((x, v, f))
+        order = min(extrapolation, step)
+        if fresh:
+            weights = mean_of_lagrange_extrapolation(order, 1)  # the spring's own step of one H
+            mean_x = sum(w * history[step - j][0] for j, w in enumerate(weights))
+            mean_v = sum(w * history[step - j][1] for j, w in enumerate(weights))
+            stepped_force = -(k * mean_x + d * mean_v)
         if step % multiple == 0:
-            order = min(extrapolation, step)
-            weights = mean_of_lagrange_extrapolation(order, multiple)
-            force = sum(w * history[step - j] for j, w in enumerate(weights))
+            if fresh:
+                force = stepped_force
+            else:
+                weights = mean_of_lagrange_extrapolation(order, multiple)
+                force = sum(w * history[step - j][2] for j, w in enumerate(weights))
             h = multiple * H
             state = (state[0] + state[1] * h + force * h * h / (2 * mass), state[1] + force * h / mass)
         if (step + 1) % multiple == 0:
@@ -223,9 +237,9 @@ def oscillator_recursion(extrapolation: int, multiple: int, n: int, H: float, k=
     return np.array(rows)
 
 
-@pytest.mark.parametrize("multiple", [1, 2])
+@pytest.mark.parametrize("multiple", [1, 2, 3])
 @pytest.mark.parametrize("extrapolation", [0, 1, 2])
-@pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
+@pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel", "gauss-seidel, spring first"])
 def test_the_master_steps_the_oscillator_as_written_out(test_fmus, algorithm, extrapolation, multiple):
     """Every piece of a macro step — history, extrapolation weights and order at the start, the
     multi-rate step, feed-through at the communication point, recording — against the recursion
@@ -233,17 +247,70 @@ def test_the_master_steps_the_oscillator_as_written_out(test_fmus, algorithm, ex
     H, n = 5e-3, 200
     text = OSCILLATOR.read_text().replace('fmu = "../../build/test_fmus/Mass.fmu"',
                                           f'fmu = "../../build/test_fmus/Mass.fmu"\nstep_multiple = {multiple}')
-    scenario = OSCILLATOR.with_name(f"oscillator_{algorithm}_{extrapolation}_{multiple}.toml")
+    fresh = algorithm.endswith("spring first")
+    if fresh:
+        text = text.replace('algorithm = "gauss-seidel"', 'algorithm = "gauss-seidel"\norder = ["spring", "mass"]')
+    scenario = OSCILLATOR.with_name(f"oscillator_{algorithm.replace(' ', '_')}_{extrapolation}_{multiple}.toml")
     scenario.write_text(text)
     try:
-        frame = cosim.run(scenario, {"simulation.stop": n * H, "simulation.step": H, "simulation.algorithm": algorithm,
+        frame = cosim.run(scenario, {"simulation.stop": n * H, "simulation.step": H,
+                                     "simulation.algorithm": algorithm.split(",")[0],
                                      "simulation.extrapolation": extrapolation}, write_files=False).frame
     finally:
         scenario.unlink()
-    expected = oscillator_recursion(extrapolation, multiple, n, H)
+    expected = oscillator_recursion(extrapolation, multiple, n, H, fresh=fresh)
     actual = frame[["mass.x", "mass.v", "spring.f"]].to_numpy()
     scale = np.max(np.abs(expected), axis=0)
     assert np.max(np.abs(actual - expected) / scale) < 1e-10
     if extrapolation:  # the extrapolation matters at this step: a hold gives another trajectory
-        held = oscillator_recursion(0, multiple, n, H)
+        held = oscillator_recursion(0, multiple, n, H, fresh=fresh)
         assert np.max(np.abs(held - expected) / scale) > 1e-4
+
+
+@pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
+def test_gauss_seidel_hands_on_fresh_outputs_and_jacobi_those_of_t_k(algorithm):
+    """The value an FMU steps with is its input as recorded one row later. Gauss-Seidel steps the
+    motor before the gear: the gear steps with the motor's new torque (of t_k+1) and the motor with
+    the gear's speed of t_k; Jacobi gives both the values of t_k."""
+    frame = cosim.run(DEFAULT, {"simulation.stop": 0.3, "simulation.algorithm": algorithm}, write_files=False).frame
+    torque, torque_in = frame["motor.tau"].to_numpy(), frame["gear.tau"].to_numpy()
+    speed, speed_in = frame["gear.w"].to_numpy(), frame["motor.w"].to_numpy()
+    fresh = algorithm == "gauss-seidel"
+    assert np.array_equal(torque_in[1:], torque[1:] if fresh else torque[:-1])
+    assert np.array_equal(speed_in[1:], speed[:-1])
+    assert np.max(np.abs(np.diff(torque))) > 1e-4  # the torque changes from step to step: the test can tell
+
+
+def test_block_outputs_are_held_never_extrapolated():
+    """A sampled block's output reaches an FMU as it was sampled, whatever the extrapolation order:
+    the motor's voltage during step k is the controller's u at t_k (recorded as the motor's input at
+    t_k+1)."""
+    for extrapolation in (1, 2):
+        frame = cosim.run(DEFAULT, {"simulation.stop": 0.5, "simulation.extrapolation": extrapolation},
+                          write_files=False).frame
+        u, applied = frame["controller.u"].to_numpy(), frame["motor.u"].to_numpy()
+        assert np.array_equal(applied[1:], u[:-1]) and np.ptp(u) > 1.0
+
+
+class _Closing:
+    def __init__(self, name, error=None):
+        self.name, self.error, self.closed = name, error, False
+
+    def close(self):
+        self.closed = True
+        if self.error:
+            raise self.error
+
+
+def test_close_closes_every_component_and_reports_the_first_failure():
+    from cosim.master import Execution
+
+    first, second = RuntimeError("first"), RuntimeError("second")
+    components = [_Closing("a"), _Closing("b", first), _Closing("c"), _Closing("d", second)]
+    execution = Execution.__new__(Execution)  # only close() is under test: no structure needed
+    execution.components = components
+    with pytest.raises(RuntimeError) as info:
+        execution.close()
+    assert info.value is first and all(c.closed for c in components)
+    execution.components = [_Closing("e")]
+    execution.close()  # nothing failed: nothing raised

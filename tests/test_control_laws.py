@@ -382,3 +382,42 @@ def test_the_stop_rule_mean_counts_every_sample_since_the_last_update():
     driven.sample(0.0, 1.0e-3)
     driven.sample(F_REF, 1.0e-3 + F_REF / 5e4)
     assert driven.value("identifying") == 0.0 and driven.value("k_env_estimate") == driven.value("k_env_initial")
+
+
+def test_pid_with_an_unfiltered_rate():
+    """rate_filter_tau = 0: ė is the plain difference quotient."""
+    driven, voltages, errors = run_contact("pid_force", rate_filter_tau=0.0, kd=1e-3)
+    rates = [0.0] + [(b - a) / DT for a, b in zip(errors, errors[1:])]
+    expected = pid_like(errors, rates, [(driven.value("kp"), driven.value("ki"), 1e-3)] * len(errors))
+    assert voltages == pytest.approx(expected, rel=1e-12, abs=1e-12)
+
+
+def test_rls_with_a_moving_surface_waits_for_excitation():
+    """With estimate_surface the identification updates only once the blade has moved rls_min_step
+    since the last update: a blade at rest carries no information about the slope."""
+    driven = Driven("rls_impedance", estimate_surface=1.0)
+    driven.sample(0.0, 1.0e-3)
+    x = 1.0e-3 + 5.0 / 5e4
+    driven.sample(5.0, x)  # contact: the first update
+    estimate = driven.value("k_env_estimate")
+    for f in (6.0, 7.0, 8.0):  # the force changes, the blade does not move: no update
+        driven.sample(f, x + 1e-6)
+        assert driven.value("k_env_estimate") == estimate
+    driven.sample(9.0, x + 3e-6)  # moved more than 2 um: an update
+    assert driven.value("k_env_estimate") != estimate
+
+
+def test_the_impedance_filter_holds_while_the_voltage_saturates_its_way():
+    """The guard of DESIGN.md: while the position loop's voltage is at its limit in the direction the
+    filter's correction moves, the filter does not integrate (no wind-up through the filter); once
+    the loop leaves the limit it integrates again."""
+    driven = Driven("general_impedance")
+    driven.sample(0.0, -1e-3)  # the blade 1 mm behind its command: the loop saturates, pushing
+    driven.sample(2.0, -1e-3)  # contact: the filter starts and its correction moves inward (f < f_r)
+    assert driven.block.loop.saturated and driven.block.v_f > 0 and driven.block.loop.last_error > 0
+    held = driven.value("x_f")
+    driven.sample(2.0, -1e-3)
+    assert driven.value("x_f") == held
+    driven.sample(2.0, driven.value("x_d"))  # the blade at its command: no saturation, the filter moves
+    driven.sample(2.0, driven.value("x_d"))
+    assert not driven.block.loop.saturated and driven.value("x_f") != held

@@ -109,6 +109,22 @@ def _index_after(parts: list, header: tuple) -> int | None:
     return None
 
 
+def number_problem(value, *, positive: bool = False, integer: bool = False, minimum=None,
+                   what: str | None = None) -> str | None:
+    """What is wrong with `value` as a finite number (an int with `integer`, > 0 with `positive`,
+    >= minimum), or None: the one number check of every user file."""
+    kind = what or ("an integer" if integer else "a number")
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
+        return f"expected {kind}, got {value!r}"
+    if not math.isfinite(value):
+        return f"expected a finite number, got {value!r}"
+    if positive and not value > 0:
+        return f"expected a value > 0, got {value!r}"
+    if minimum is not None and value < minimum:
+        return f"expected {kind} >= {minimum}, got {value!r}"
+    return None
+
+
 class Checker:
     """Errors and value checks for one user file (its path and text, for line numbers)."""
 
@@ -139,15 +155,9 @@ class Checker:
     def number(self, value, key: str, *, positive: bool = False, integer: bool = False, minimum=None,
                what: str | None = None, needle: str | None = None):
         """A finite number (an int with `integer`), > 0 with `positive`, >= minimum."""
-        kind = what or ("an integer" if integer else "a number")
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
-            raise self.error(key, f"expected {kind}, got {value!r}", needle)
-        if not math.isfinite(value):
-            raise self.error(key, f"expected a finite number, got {value!r}", needle)
-        if positive and not value > 0:
-            raise self.error(key, f"expected a value > 0, got {value!r}", needle)
-        if minimum is not None and value < minimum:
-            raise self.error(key, f"expected {kind} >= {minimum}, got {value!r}", needle)
+        problem = number_problem(value, positive=positive, integer=integer, minimum=minimum, what=what)
+        if problem:
+            raise self.error(key, problem, needle)
         return value
 
     def choice(self, value, choices, key: str, what: str = "one of"):

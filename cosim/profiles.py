@@ -1,13 +1,13 @@
-"""Reference force profiles f_r(t) [N] of the scenario's ``[reference]`` table.
+"""Reference profiles r(t) of the scenario's ``[reference]`` table, in the unit of the input they drive.
 
-Each kind takes its own keys (all times in s, values in N):
+Each kind takes its own keys (all times in s, values in the input's unit):
 
 | kind | keys |
 |---|---|
 | constant | value |
 | step | initial, final, time |
 | sine | offset, amplitude, frequency [Hz], phase [rad] (default 0), start (default 0: before it, offset) |
-| ramp | initial, slope [N/s], start (default 0), final (optional cap) |
+| ramp | initial, slope [unit/s], start (default 0), final (optional cap) |
 | piecewise | times = [...], values = [...] (linear in between, held outside) |
 | csv | file (relative to the scenario file), time_column, value_column |
 """
@@ -19,6 +19,8 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+
+from .checks import nearest, number_problem
 
 PROFILE_KEYS = {
     "constant": ({"value"}, set()),
@@ -39,7 +41,7 @@ class ProfileError(ValueError):
 
 
 def make_profile(spec: dict, base_dir: Path) -> Callable[[float], float]:
-    """Build f_r(t) from one ``[reference]`` table (without its `kind`/`target` keys checked here)."""
+    """Build r(t) from one ``[reference]`` table (without its `kind`/`target` keys checked here)."""
     kind = spec.get("kind")
     if kind not in PROFILE_KEYS:
         raise ProfileError("kind", f"unknown profile kind {kind!r}; expected one of {sorted(PROFILE_KEYS)}")
@@ -51,16 +53,15 @@ def make_profile(spec: dict, base_dir: Path) -> Callable[[float], float]:
                            f"missing {sorted(missing)}")
     extra = given - required - optional
     if extra:
-        from .scenario import nearest  # one suggestion helper for every key
-
         key = sorted(extra)[0]
         raise ProfileError(key, f"profile '{kind}' has no key '{key}'{nearest(key, required | optional)}; "
                            f"its keys are {sorted(required | optional)}")
 
     def number(key, default=None):
         value = spec.get(key, default)
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ProfileError(key, f"'{key}' must be a number, got {value!r}")
+        problem = number_problem(value, what=f"a number for '{key}'")
+        if problem:
+            raise ProfileError(key, problem)
         return float(value)
 
     if kind == "constant":

@@ -25,7 +25,7 @@ import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from .checks import Checker, ScenarioError, join, nearest, read_toml
+from .checks import Checker, ScenarioError, join, nearest, number_problem, read_toml
 from .descriptions import DescriptionError, ModelDescription, VariableSpec, describe_block, read_fmu
 from .master import Connection, Event, Settings, feedthrough_order, stepping_order
 from .units import same_dimension
@@ -250,8 +250,6 @@ class SystemStructure:
 
 def value_problem(spec: VariableSpec, ref: str, value) -> str | None:
     """What is wrong with setting `ref` to `value` (type, finiteness, the declared range), or None."""
-    import math
-
     if not spec.settable:
         return f"{ref} is a {spec.causality}: only parameters and inputs can be set"
     if spec.type == "Boolean":
@@ -259,11 +257,10 @@ def value_problem(spec: VariableSpec, ref: str, value) -> str | None:
     if spec.type not in ("Real", "Integer", "Enumeration"):
         return f"{ref} is a {spec.type}: cosim sets Real, Integer and Boolean variables"
     integer = spec.type != "Real"
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
-        what = f"an integer ({ref} is an {spec.type})" if integer else f"a number ({ref} [{spec.unit}] is a Real)"
-        return f"expected {what}, got {value!r}"
-    if not math.isfinite(value):
-        return f"expected a finite number for {ref}, got {value!r}"
+    what = f"an integer ({ref} is an {spec.type})" if integer else f"a number ({ref} [{spec.unit}] is a Real)"
+    problem = number_problem(value, integer=integer, what=what)
+    if problem:
+        return problem
     if (spec.min is not None and value < spec.min) or (spec.max is not None and value > spec.max):
         lo = "-inf" if spec.min is None else f"{spec.min:g}"
         hi = "inf" if spec.max is None else f"{spec.max:g}"

@@ -141,3 +141,18 @@ def test_cli_exit_code_2_and_no_traceback(tmp_path):
 def test_invalid_toml_names_the_line(tmp_path):
     err = error_of(write(tmp_path, DEFAULT.replace("stop = 2.0", "stop = = 2.0")))
     assert "not valid TOML" in str(err) and err.line is not None
+
+
+def test_reference_profile_errors(tmp_path):
+    base = DEFAULT.replace('block = "position_feed"', 'block = "pid_force"').replace(
+        "parameters = { feed_speed = 2e-3, target_position = 2.6e-3 }", "")
+    err = error_of(write(tmp_path, base + '\n[reference]\ntarget = "controller.f_ref"\nkind = "step"\n'
+                                           'initial = 0.0\nfinal = 40.0\ntime = 0.5\ntme = 1\n'))
+    assert err.key == "reference.tme" and "did you mean 'time'" in str(err)
+    assert err.line == len(base.splitlines()) + 8  # the last line written
+    err = error_of(write(tmp_path, base + '\n[reference]\ntarget = "controller.f_ref"\nkind = "constant"\n'
+                                           'value = nan\n'))
+    assert err.key == "reference.value" and "finite" in str(err)
+    err = error_of(write(tmp_path, base + '\n[reference]\ntarget = "controller.f_reff"\nkind = "constant"\n'
+                                           'value = 1.0\n'))
+    assert err.key == "reference.target" and "did you mean 'f_ref'" in str(err)

@@ -270,12 +270,16 @@ class Execution:
                 output_signals=np.array([self.signal_index[(comp.name, v)] for v in outs], dtype=np.intp),
                 output_buffer=buffer)
         self._stepping = [self._plans[name] for name in self.order]
+        # the step loop unpacks plain tuples: CPython unpacks an exact tuple in place, a NamedTuple
+        # (a subclass) through the iterator protocol, which cost 1 % of a plant step when measured
+        self._step_rows = [tuple(plan) for plan in self._stepping]
         # Jacobi reads the outputs of the components that do not feed through after all have stepped:
         # (multiple, read_outputs, output_signals, output_buffer), unpacked in the loop
         self._jacobi_readers = [(plan.multiple, plan.read_outputs, plan.output_signals, plan.output_buffer)
                                 for plan in self._stepping if plan.component.name not in self.ft_order]
-        self._feedthrough_plan = [FeedthroughPlan(plan.component, plan.sources, plan.inputs, plan.component.evaluate,
-                                                  plan.output_signals, plan.output_buffer)
+        self._feedthrough_plan = [tuple(FeedthroughPlan(plan.component, plan.sources, plan.inputs,
+                                                        plan.component.evaluate, plan.output_signals,
+                                                        plan.output_buffer))
                                   for plan in (self._plans[name] for name in self.ft_order)]
         # a multi-rate component is recorded only at its own communication points (held in between)
         recorders = [(c.record, settings.step_multiples.get(c.name, 1)) for c in self.components if rec_by_comp[c.name]]
@@ -351,11 +355,12 @@ class Execution:
         # which no component has overwritten yet when its inputs are taken
         take_current, put = outputs.take, outputs.put
         take_stale = extrapolated.take if order else take_current
+        gauss_seidel = self._gauss_seidel
         last_m = 0
         for (_, m, n_fresh, fresh_sources, stale_sources, fresh_inputs, stale_inputs, sources, inputs,
-             do_step, read_outputs, output_signals, output_buffer) in self._stepping:
+             do_step, read_outputs, output_signals, output_buffer) in self._step_rows:
             if k % m:  # multi-rate, inside its step: its outputs become known at the step's end
-                if self._gauss_seidel and (k + 1) % m == 0:
+                if gauss_seidel and (k + 1) % m == 0:
                     read_outputs()
                     put(output_signals, output_buffer)
                 continue
@@ -376,10 +381,10 @@ class Execution:
             else:
                 take_stale(sources, out=inputs)
             do_step(t, m * H)
-            if self._gauss_seidel and m == 1:
+            if gauss_seidel and m == 1:
                 read_outputs()
                 put(output_signals, output_buffer)
-        if not self._gauss_seidel:
+        if not gauss_seidel:
             for m, read_outputs, output_signals, output_buffer in self._jacobi_readers:  # feed-through: step 5
                 if (k + 1) % m == 0:
                     read_outputs()

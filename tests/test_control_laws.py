@@ -130,8 +130,9 @@ def test_triangular_sets_are_a_partition_of_unity():
         assert membership[i] == pytest.approx(1.0 - w, abs=1e-12) and membership[i + 1] == pytest.approx(w, abs=1e-12)
 
 
-def test_log_sliding_mode_law():
-    driven, voltages, errors = run_contact("log_sliding_mode")
+@pytest.mark.parametrize("boundary_layer", [1.0, 2.5])
+def test_log_sliding_mode_law(boundary_layer):
+    driven, voltages, errors = run_contact("log_sliding_mode", boundary_layer=boundary_layer)
     p = {n: driven.value(n) for n in ("lam", "boundary_layer", "gain_initial", "gain_min", "gain_max", "gain_rate",
                                        "gain_leak", "k_nominal", "speed_per_volt", "stall_force_per_volt")}
     integral, gain, expected = 0.0, p["gain_initial"], []
@@ -421,3 +422,16 @@ def test_the_impedance_filter_holds_while_the_voltage_saturates_its_way():
     driven.sample(2.0, driven.value("x_d"))  # the blade at its command: no saturation, the filter moves
     driven.sample(2.0, driven.value("x_d"))
     assert not driven.block.loop.saturated and driven.value("x_f") != held
+
+
+def test_rls_ignores_a_force_at_its_threshold():
+    """RLS updates only while f exceeds rls_min_force: a quantized force of exactly the threshold
+    (2.0 N with a 0.1 N resolution) leaves the estimate alone."""
+    driven = Driven("rls_impedance", quantization=0.1)
+    driven.sample(0.0, 1.0e-3)
+    driven.sample(1.0, 1.0e-3 + 1.0 / 5e4)  # contact below the threshold: no update
+    estimate = driven.value("k_env_estimate")
+    driven.sample(2.0, 1.0e-3 + 3.0 / 5e4)  # at the threshold, far enough in: still none
+    assert driven.value("f_measured") == 2.0 and driven.value("k_env_estimate") == estimate
+    driven.sample(2.1, 1.0e-3 + 3.0 / 5e4)  # above it: an update
+    assert driven.value("k_env_estimate") != estimate

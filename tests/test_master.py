@@ -247,6 +247,9 @@ def test_the_master_steps_the_oscillator_as_written_out(test_fmus, algorithm, ex
     H, n = 5e-3, 200
     text = OSCILLATOR.read_text().replace('fmu = "../../build/test_fmus/Mass.fmu"',
                                           f'fmu = "../../build/test_fmus/Mass.fmu"\nstep_multiple = {multiple}')
+    # an event inside the mass's multi-rate step (it sets d to its own value): the master re-reads
+    # only the components at their communication points, so nothing changes
+    text += f'\n[[events]]\ntime = {101 * H!r}\nset = "spring.d"\nvalue = 1.0\n'
     fresh = algorithm.endswith("spring first")
     if fresh:
         text = text.replace('algorithm = "gauss-seidel"', 'algorithm = "gauss-seidel"\norder = ["spring", "mass"]')

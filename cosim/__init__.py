@@ -1,5 +1,5 @@
-"""cosim: co-simulation of FMI 2.0 Co-Simulation FMUs and Python blocks by a Python master — and, on
-top of that engine, the wire stripper of a power-distribution robot (:mod:`cosim.wirestripper`).
+"""cosim: co-simulation of FMI 2.0 Co-Simulation FMUs and Python blocks by a Python master, with the
+applications installed on top of it (entry points ``cosim.applications``).
 
 What a notebook needs::
 
@@ -8,8 +8,8 @@ What a notebook needs::
     structure.variables()                                  # every variable as a DataFrame
     result = cosim.run(structure, {"simulation.stop": 1.0}, plot=True)
     result.frame, result.metrics, result.figures()         # shown inline in Jupyter
-    sweep = cosim.sweep("scenarios/insulation_sweep.toml", executor="pool")
-    comparison = cosim.compare("scenarios/full_operation.toml", n=5)
+    sweep = cosim.sweep("scenarios/a_sweep_spec.toml", executor="pool")
+    comparison = cosim.compare("scenarios/full_operation.toml", n=5)   # the application's comparison
     cosim.read("results/default")                          # a written run (Result) or sweep (SweepResult)
 """
 
@@ -38,11 +38,15 @@ def read(folder: str | Path):
     raise FileNotFoundError(f"{folder} is neither a run folder ({METADATA_FILE}) nor a sweep folder ({MANIFEST_FILE})")
 
 
-def compare(scenario, n: int = 20, seed: int = 0, controllers=None, **kwargs):
-    """The wire stripper's controller comparison (cosim.wirestripper.study.compare)."""
-    from .wirestripper.study import compare as _compare
+def compare(scenario, *args, **kwargs):
+    """The comparison the installed application offers (its variants over a seeded Monte Carlo of
+    cases, as a sweep)."""
+    from .applications import load_applications
 
-    return _compare(scenario, n, seed, controllers, **kwargs)
+    for application in load_applications().values():
+        if hasattr(application, "compare"):
+            return application.compare(scenario, *args, **kwargs)
+    raise RuntimeError("no installed application offers a comparison (entry points 'cosim.applications')")
 
 
 __all__ = ["load", "run", "sweep", "compare", "read", "load_spec", "Result", "SweepResult", "SystemStructure",

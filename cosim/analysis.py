@@ -26,6 +26,19 @@ register_analysis = ANALYSES.register
 find_analysis = ANALYSES.find
 
 
+def signal_values(frame, signals: dict, signal: str):
+    """The values of a signal ('name' -> 'component.variable' in `signals`) in a run's frame, or None
+    when the scenario has no such signal or does not record it."""
+    column = signals.get(signal)
+    return frame[column].to_numpy() if column is not None and column in frame.columns else None
+
+
+def analysis_of(structure) -> "Analysis":
+    """The analysis a system structure's [analysis] table chose, for that structure."""
+    cls, _ = find_analysis(structure.analysis.kind)
+    return (cls or GenericAnalysis)(structure)
+
+
 @dataclass(frozen=True)
 class Signal:
     """A signal an analysis reads: what it is, the 'component.variable' names it is found under when
@@ -48,11 +61,6 @@ class Analysis:
         self.structure = structure
         self.signals: dict[str, str] = dict(structure.analysis.signals)
 
-    def column(self, frame, signal: str):
-        """The values of a declared signal in the frame, or None when it is not recorded."""
-        ref = self.signals.get(signal)
-        return frame[ref].to_numpy() if ref is not None and ref in frame.columns else None
-
     def metrics(self, frame) -> dict:
         raise NotImplementedError
 
@@ -68,7 +76,7 @@ STATISTICS = ("final", "min", "max", "mean")
 
 def unit_of_metric(metric: str, variable_units: dict | None = None) -> str:
     """The unit of a metric: a generic statistic 'component.variable:stat' has its variable's unit;
-    a named metric carries its unit as a suffix (force_rmse_N, residue_m, settling_time_s)."""
+    a named metric carries its unit as a suffix (peak_N, overshoot_pct, settling_time_s)."""
     column, sep, stat = metric.rpartition(":")
     if sep and stat in STATISTICS:
         return (variable_units or {}).get(column, "1")
@@ -109,11 +117,6 @@ class GenericAnalysis(Analysis):
         return out
 
     def figures(self, frame, title: str = "") -> dict:
-        from .plots import signals_figure
+        from .plots import component_figures
 
-        units = frame.attrs.get("units", {})
-        by_component: dict[str, list[str]] = {}
-        for column in frame.columns:
-            by_component.setdefault(column.partition(".")[0], []).append(column)
-        return {f"{name}.png": signals_figure(frame, columns, units, f"{title} — {name}" if title else name)
-                for name, columns in by_component.items()}
+        return component_figures(frame, title)

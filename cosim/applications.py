@@ -38,6 +38,8 @@ class Registry(dict):
 
     def find(self, name) -> tuple[type | None, dict]:
         """(the class registered as `name` or None, every registered one)."""
+        if not isinstance(name, str):
+            return None, self
         if name not in self:
             load_applications()
-        return self.get(name) if isinstance(name, str) else None, self
+        return self.get(name), self

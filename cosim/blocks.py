@@ -1,4 +1,4 @@
-"""Python blocks: components written in Python (controllers, signal sources) that the master steps
+"""Python blocks: components written in Python (control laws, signal sources) that the master steps
 exactly like FMUs.
 
 A block declares its variables once (:class:`VariableSpec` rows, like an FMU's variable table) and
@@ -67,8 +67,6 @@ class PythonBlock(Component):
         self._start_values = self.values.copy()
         for spec_name, k in self.index.items():
             setattr(self, f"i_{spec_name}", k)  # integer indices for the subclass's compute()
-
-    evaluates_at_communication_points = True  # sampled: computes at its sample instants
 
     # -- set-up --
 

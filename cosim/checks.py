@@ -194,17 +194,17 @@ def flatten(table: dict, prefix: str = "", leaf=lambda value: not isinstance(val
     return out
 
 
-def flatten_overrides(table: dict) -> dict:
-    """Overrides as 'dotted.key' -> value; a 'components.NAME.KEY' override keeps its value whole
-    (a component's parameters table, say), since it replaces that key of the component's table."""
+def flatten_overrides(table: dict, prefix: str = "") -> dict:
+    """Overrides as 'dotted.key' -> value, from TOML's nested tables or quoted dotted keys. A
+    'components.NAME.KEY' or 'analysis.signals' given as a table (a component's parameters table,
+    say) stays whole: it replaces that table; a quoted key keeps its full path
+    ('components.NAME.parameters.X' sets the one parameter)."""
     out: dict = {}
-    for name, value in flatten(table, leaf=lambda v: not isinstance(v, dict) or not v).items():
-        parts = name.split(".")
-        if parts[0] == "components" and len(parts) > 3:  # flattening split the table: put it together
-            target = out.setdefault(".".join(parts[:3]), {})
-            for part in parts[3:-1]:
-                target = target.setdefault(part, {})
-            target[parts[-1]] = value
+    for key, value in table.items():
+        name = f"{prefix}{key}"
+        whole = (name.startswith("components.") and len(name.split(".")) >= 3) or name == "analysis.signals"
+        if isinstance(value, dict) and value and not whole:
+            out.update(flatten_overrides(value, name + "."))
         else:
             out[name] = value
     return out

@@ -8,10 +8,10 @@ from pathlib import Path
 
 
 def _cmd_build(args) -> int:
-    from .fmu_build import BuildError, ensure_built
+    from .fmu_build import MODELS_SRC, BuildError, ensure_built
 
     try:
-        paths = ensure_built(force=args.force, log=print)
+        paths = ensure_built(force=args.force, log=print, source_dir=Path(args.models) if args.models else MODELS_SRC)
     except BuildError as exc:
         print(f"cosim build: {exc}", file=sys.stderr)
         return 1
@@ -126,6 +126,8 @@ def build_parser() -> argparse.ArgumentParser:
         "the FMUs does this first.",
     )
     p.add_argument("--force", action="store_true", help="rebuild all FMUs even if their sources are unchanged")
+    p.add_argument("--models", metavar="DIR", help="another folder of model folders of the same shape, e.g. "
+                   "tests/models (built into build/test_fmus/; any other into build/fmus/<name>-<hash>/)")
     p.set_defaults(func=_cmd_build)
 
     p = sub.add_parser(

@@ -67,7 +67,6 @@ class Settings:
     step: float = 1e-3  # [s] macro step H
     algorithm: str = "gauss-seidel"  # or "jacobi"
     extrapolation: int = 0  # 0, 1 or 2
-    order: list[str] | None = None  # Gauss-Seidel order; derived from the connections when None
     step_multiples: dict[str, int] = field(default_factory=dict)
     decimation: int = 1
 

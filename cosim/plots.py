@@ -62,6 +62,16 @@ def signals_figure(frame, columns: list[str], units: dict[str, str], title: str 
     return fig
 
 
+def component_figures(frame, title: str = "") -> dict:
+    """'<component>.png' -> the recorded signals of that component (columns 'component.variable')."""
+    units = frame.attrs.get("units", {})
+    by_component: dict[str, list[str]] = {}
+    for column in frame.columns:
+        by_component.setdefault(column.partition(".")[0], []).append(column)
+    return {f"{name}.png": signals_figure(frame, columns, units, f"{title} — {name}" if title else name)
+            for name, columns in by_component.items()}
+
+
 def line_figure(time, curves: dict, quantity: str, unit: str, title: str = ""):
     """One axis: label -> values against time."""
     fig = new_figure()

@@ -34,22 +34,30 @@ MAX_OVERVIEW = 4
 
 
 def label(metric: str) -> str:
-    return metric.replace("_", " ") if ":" not in metric else metric
+    """A metric's name for people: 'settling_time_s' -> 'settling time' (the unit goes on the axis)."""
+    from .analysis import SUFFIX_UNITS
+
+    if ":" in metric:
+        return metric
+    for suffix, _ in SUFFIX_UNITS:
+        if metric.endswith(suffix):
+            metric = metric[: -len(suffix)]
+            break
+    return metric.replace("_", " ")
 
 
 def outcome_of(result) -> str | None:
-    return result.analysis.get("outcome")
+    """The analysis's outcome metric, where the runs define it (not every run of an analysis has one)."""
+    outcome = result.analysis.get("outcome")
+    summary = result.summary
+    return outcome if outcome in summary and summary[outcome].notna().any() else None
 
 
 def key_metrics(result) -> list[str]:
     """The overview's metrics: the outcome and the analysis's key metrics, else the first metrics."""
     summary = result.summary
-    keys = [m for m in result.analysis.get("key_metrics", []) if m in summary or m == outcome_of(result)]
+    keys = [m for m in result.analysis.get("key_metrics", []) if m in summary and summary[m].notna().any()]
     return keys or result.metrics[:MAX_OVERVIEW]
-
-
-def _display_scale(values, unit: str) -> tuple[float, str]:
-    return length_scale(unit, values)
 
 
 def _groups(x: pd.Series) -> tuple[pd.Series, bool]:
@@ -109,7 +117,7 @@ def plot_metric(result, metric: str, parameter: str, ax=None):
         ax = new_figure(6.4, 4.2).add_subplot()
     summary = result.summary
     outcome = metric == outcome_of(result)
-    px, punit = _display_scale(summary[parameter], result.units.get(parameter, "1"))
+    px, punit = length_scale(result.units.get(parameter, "1"), summary[parameter])
     binned = False
     for variant, group in _by_variant(summary):
         stats = metric_stats(group, metric, parameter, outcome=outcome)
@@ -124,7 +132,7 @@ def plot_metric(result, metric: str, parameter: str, ax=None):
                     ax.annotate(f"{int(r.successes)}/{int(r.runs)}", (xi, r.rate), textcoords="offset points",
                                 xytext=(0, 6), ha="center", fontsize=7)
         else:
-            my, yunit = _display_scale(summary.get(metric, pd.Series(dtype=float)), _unit(result, metric))
+            my, yunit = length_scale(_unit(result, metric), summary.get(metric, pd.Series(dtype=float)))
             ok = group[group.status == "ok"]
             if metric in ok and not variant:
                 ax.plot(ok[parameter].to_numpy(dtype=float) * px, ok[metric].to_numpy(dtype=float) * my, ".",
@@ -160,7 +168,7 @@ def _fmt(value: float, unit: str, scale: tuple[float, str] | None = None) -> str
     """`value` in `unit`, shown with `scale` (factor, unit) or one chosen for the value itself."""
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "—"
-    factor, shown = scale or _display_scale([value], unit)
+    factor, shown = scale or length_scale(unit, [value])
     return f"{value * factor:.4g} {shown}" if shown != "1" else f"{value:.4g}"
 
 
@@ -170,8 +178,9 @@ def variant_section(result) -> list[str]:
 
     outcome = outcome_of(result)
     metrics = [m for m in key_metrics(result) if m != outcome]
-    table = variant_table(result.summary, metrics, outcome)
-    reference = result.variants[0] if result.variants else ""
+    present = list(dict.fromkeys(result.summary["variant"]))
+    reference = next((v for v in result.variants if v in present), present[0])  # the spec's first variant
+    table = variant_table(result.summary, metrics, outcome, reference=reference)
     head = ["variant", "runs", "failed"] + ([f"{outcome} % (95 % CI)"] if outcome else []) + metrics + [
         f"p {m} vs {reference}" for m in metrics]
     lines = [f"## Variants (paired by design point; p: Wilcoxon signed-rank against {reference})", "",
@@ -208,7 +217,7 @@ def summary_text(result) -> str:
         lines += variant_section(result)
     for parameter in result.parameters:
         unit = units.get(parameter, "1")
-        factor, shown = _display_scale(summary[parameter], unit)
+        factor, shown = length_scale(unit, summary[parameter])
         if outcome:
             stats = metric_stats(summary, outcome, parameter, outcome=True)
             lines += [f"## {label(outcome).capitalize()} rate against {parameter}", "",
@@ -235,7 +244,7 @@ def summary_text(result) -> str:
             unit_m = _unit(result, metric)
             if m["mean"].notna().any():
                 best, worst = m.loc[m["mean"].idxmin()], m.loc[m["mean"].idxmax()]
-                scale = _display_scale(summary[metric], unit_m)
+                scale = length_scale(unit_m, summary[metric])
                 lines.append(f"- {label(metric)}: mean {_fmt(m['mean'].min(), unit_m, scale)} at "
                              f"{best[parameter] * factor:.4g} {shown} to {_fmt(m['mean'].max(), unit_m, scale)} at "
                              f"{worst[parameter] * factor:.4g} {shown}")
@@ -249,7 +258,7 @@ def summary_text(result) -> str:
             values = ok[metric].astype(float)
             values = values[np.isfinite(values)]
             unit = _unit(result, metric)
-            scale = _display_scale(values, unit)
+            scale = length_scale(unit, values)
             lines.append(f"| {metric} | " + " | ".join(_fmt(v, unit, scale) for v in (
                 values.mean(), values.std(), values.min(), values.max())) + " |")
         lines.append("")

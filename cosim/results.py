@@ -58,29 +58,17 @@ class Result:
             return self.structure.title
         return str(self.metadata.get("title") or (self.folder.name if self.folder else "run"))
 
-    def analysis(self):
-        """The analysis of the scenario (a generic one for a result read back)."""
-        from .analysis import GenericAnalysis, find_analysis
-
-        if self.structure is None:
-            return None
-        cls, _ = find_analysis(self.structure.analysis.kind)
-        return (cls or GenericAnalysis)(self.structure)
-
     def figures(self) -> dict:
-        """File name -> matplotlib Figure of this run (the analysis's figures)."""
+        """File name -> matplotlib Figure of this run: its analysis's figures, or for a result read
+        back (no structure) the recorded signals of each component."""
+        from .analysis import analysis_of
+        from .plots import component_figures
+
         if not len(self.frame):
             return {}
-        analysis = self.analysis()
-        if analysis is None:  # read back without its structure: the recorded signals by component
-            from .plots import signals_figure
-
-            by_component: dict[str, list[str]] = {}
-            for column in self.frame.columns:
-                by_component.setdefault(column.partition(".")[0], []).append(column)
-            return {f"{name}.png": signals_figure(self.frame, cols, self.units, name)
-                    for name, cols in by_component.items()}
-        return analysis.figures(self.frame, self.title)
+        if self.structure is None:
+            return component_figures(self.frame, self.title)
+        return analysis_of(self.structure).figures(self.frame, self.title)
 
     def summary_text(self) -> str:
         lines = [f"**{self.title}** — status {self.status}, {self.simulated_time:.4g} s simulated in "

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .analysis import analysis_of
 from .master import Execution, SimulationFailed
 from .results import Result, make_frame, write
 from .slaves import Component, ComponentError, FMUSlave, SlaveCache
@@ -99,8 +100,8 @@ def run(scenario: str | Path | dict | Scenario | SystemStructure, overrides: dic
             frame = make_frame(execution.times()[:rows], np.array(execution.record[:rows]), execution.columns, units)
         finally:
             execution.close()
-    analysis = Result(frame=frame, metrics={}, structure=structure).analysis()
-    result = Result(frame=frame, metrics=analysis.metrics(frame), structure=structure, status=status, error=error,
+    result = Result(frame=frame, metrics=analysis_of(structure).metrics(frame), structure=structure, status=status,
+                    error=error,
                     wall_time=wall, warnings=list(structure.warnings), folder=folder)
     if write_files:
         result.files = write(result, folder, fmt)

@@ -46,12 +46,6 @@ class Component:
     variables: dict[str, VariableSpec]
     feedthrough: dict[str, tuple[str, ...]]  # output -> inputs it depends on directly
 
-    @property
-    def evaluates_at_communication_points(self) -> bool:
-        """True when outputs must be refreshed at each communication point after the inputs are set
-        (direct feed-through; every sampled Python block)."""
-        return any(self.feedthrough.values())
-
     def arrange(self, names: list[str]) -> list[str]:
         """The order in which this component wants `names` in its output and record buffers."""
         return list(names)

@@ -34,13 +34,15 @@ def paired_wilcoxon(a, b) -> float:
 
 
 def variant_table(summary: pd.DataFrame, metrics: list[str], outcome: str | None = None,
-                  reference: str | None = None, pair_on: str = "point") -> pd.DataFrame:
+                  reference: str | None = None, pair_on: tuple[str, ...] = ("point", "replicate")) -> pd.DataFrame:
     """One row per variant of a sweep with variants: runs, failed runs, the outcome's rate with its
     95 % Wilson interval (a run that failed counts as no success), the mean of each metric over the
     runs that completed, and for each metric the paired Wilcoxon p-value against the `reference`
-    variant (default: the first), paired by `pair_on` (the design point)."""
+    variant (default: the first), paired by `pair_on` (the design point and its replicate: the runs
+    that share everything but the variant)."""
     variants = list(dict.fromkeys(summary["variant"]))
     reference = reference if reference is not None else (variants[0] if variants else None)
+    pair_on = [column for column in pair_on if column in summary]
     ref_rows = summary[summary.variant == reference].set_index(pair_on) if reference is not None else None
     rows = []
     for variant in variants:

@@ -118,9 +118,12 @@ def apply_override(scenario: Scenario, key: str, value) -> None:
         return
     components = data.get("components", {})
     if head == "components":  # a path into a component's table: its block, its parameters table, ...
-        if len(rest) < 2 or rest[0] not in components:
-            raise ScenarioError(scenario.path, key, f"expected 'components.NAME.KEY' with NAME one of "
-                                f"{sorted(components)}{nearest(rest[0], components)}")
+        if rest[0] not in components:
+            raise ScenarioError(scenario.path, key, f"no component '{rest[0]}'{nearest(rest[0], components)}; the "
+                                f"components are {sorted(components)}")
+        if len(rest) < 2:
+            raise ScenarioError(scenario.path, key, f"expected 'components.{rest[0]}.KEY' (its block, fmu, "
+                                "parameters, step_multiple, or parameters.NAME)")
         table = components[rest[0]]
         for part in rest[1:-1]:
             table = table.setdefault(part, {})
@@ -236,9 +239,6 @@ class SystemStructure:
                              "description": spec.description})
         return pd.DataFrame(rows)
 
-    def with_overrides(self, overrides: dict) -> "SystemStructure":
-        return load(self.scenario, overrides)
-
     def __repr__(self):
         comps = ", ".join(f"{c.name}={c.model.name}" for c in self.components.values())
         return (f"<SystemStructure {self.name}: {comps}; {len(self.connections)} connections, "
@@ -290,7 +290,7 @@ class _Loader:
         check, data = self.check, self.scenario.data
         check.table(data, "", "a scenario", TOP_KEYS)
         settings, n_steps = self.settings(data.get("simulation", {}))
-        components = self.components(data)
+        components = self.components(data, n_steps)
         connections, driven = self.connections(data, components)
         for comp in components.values():
             for var, spec in comp.variables.items():
@@ -307,12 +307,16 @@ class _Loader:
         except ValueError as exc:  # an algebraic loop, named by its cycle
             raise check.error("connections", str(exc)) from exc
         order = self.order(data.get("simulation", {}), settings, components, connections)
-        settings = replace(settings, order=order)
         structure = SystemStructure(
             scenario=self.scenario, components=components, connections=connections, settings=settings,
             n_steps=n_steps, events=events, recorded=recorded, output=output,
             analysis=AnalysisSpec(), feedthrough_order=ft_order, order=order, warnings=self.problems)
         structure.analysis = self.analysis(data.get("analysis", {}), structure)
+        unrecorded = [f"{name} ({ref})" for name, ref in structure.analysis.signals.items() if ref not in recorded
+                      and structure.variable(ref).causality != "parameter"]
+        if unrecorded:
+            self.warn(f"the '{structure.analysis.kind}' analysis reads signals that are not recorded: "
+                      f"{', '.join(unrecorded)}; the metrics and figures that need them are left out")
         return structure
 
     # -- [simulation]
@@ -353,7 +357,7 @@ class _Loader:
 
     # -- [components.*] and [reference]
 
-    def components(self, data) -> dict[str, ComponentSpec]:
+    def components(self, data, n_steps: int) -> dict[str, ComponentSpec]:
         check = self.check
         specs = data.get("components")
         if not specs:
@@ -370,6 +374,17 @@ class _Loader:
                 raise check.error(key, f"the name '{name}' is taken by the [reference] profile")
             model = self.fmu(name, spec["fmu"]) if "fmu" in spec else self.block(name, spec["block"])
             multiple = check.number(spec.get("step_multiple", 1), f"{key}.step_multiple", positive=True, integer=True)
+            if multiple > 1:
+                if model.kind == "block":
+                    raise check.error(f"{key}.step_multiple", "a Python block is sampled: give it a sample_period "
+                                      "(a multiple of the macro step) instead of a step_multiple")
+                if model.evaluates_at_communication_points:
+                    raise check.error(f"{key}.step_multiple", f"{name} feeds inputs through to outputs directly, so "
+                                      "it is evaluated at every communication point: it cannot step only every "
+                                      f"{multiple}th macro step")
+                if n_steps % multiple:
+                    raise check.error(f"{key}.step_multiple", f"the run has {n_steps} macro steps, not a whole number "
+                                      f"of {name}'s steps of {multiple}: its last step would end after the stop time")
             params = check.table(spec.get("parameters", {}), f"{key}.parameters", "parameters")
             values = {}
             for var, value in params.items():

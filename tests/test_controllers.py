@@ -176,3 +176,24 @@ def test_the_cable_population_is_the_documented_one():
         assert point["cable.k_conductor"] == pytest.approx(np.exp(rng.uniform(np.log(1e6), np.log(1e7))), rel=1e-15)
         assert point["cable.unevenness_amplitude"] == rng.uniform(0.0, 0.1)
         assert point["controller.insulation_thickness_measured"] == thickness + rng.normal(0.0, 10e-6)
+
+
+def test_compare_keeps_the_scenarios_overrides_and_its_explicit_signals(tmp_path):
+    """A comparison of a loaded scenario with overrides runs with them; a scenario that names its
+    signals explicitly (one of them a variable only the RLS controller has) compares every controller,
+    the others without that signal."""
+    text = JUMP.read_text().replace('kind = "wire_stripper"', 'kind = "wire_stripper"\n'
+                                    'signals = { force = "cable.f", stiffness_estimate = "controller.k_env_estimate" }')
+    scenario = tmp_path / "explicit.toml"
+    scenario.write_text(text)
+    comparison = compare(cosim.runner.structure_of(scenario, {"simulation.stop": 1.0}), n=1,
+                         controllers=["rls_impedance", "pid_force"], executor="serial", folder=tmp_path / "c",
+                         progress=False)
+    assert set(comparison.runs.variant) == {"rls_impedance", "pid_force"} and (comparison.runs.status == "ok").all()
+    frames = comparison.nominal_frames()
+    assert frames["pid_force"].index[-1] == 1.0 and frames["rls_impedance"].index[-1] == 1.0
+    runs = comparison.runs.set_index("variant")
+    assert runs.loc["rls_impedance", "stiffness_error_pct"] >= 0  # the RLS runs have the signal
+    assert np.isnan(runs.loc["pid_force", "stiffness_error_pct"])  # the PID runs go without it
+    with pytest.raises(cosim.ScenarioError, match="from a file"):
+        compare(JUMP.read_text(), n=1, executor="serial", folder=tmp_path / "d", progress=False)

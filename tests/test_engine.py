@@ -24,14 +24,14 @@ W0, ZETA, X0 = 10.0, 0.05, 0.1  # the oscillator's analytic constants (tests/mod
 
 # what only the application may know: its plant, its physics, its controllers, its paper
 APPLICATION_WORDS = r"motor|gear|cable|blade|insulat|conductor|(?<!\.)strip(?!\()|cutting|impedance|servo|screw|\bRLS\b|k_env|" \
-                    r"ServoMotor|GearTrain|CablePlant|wire|Table 2|f_ref|controller\.|paper"
+                    r"ServoMotor|GearTrain|CablePlant|wire|Table 2|f_ref|controller|paper|" \
+                    r"[\"']success[\"']|force_rmse|residue"
 
 
 def engine_modules() -> list[Path]:
-    """Every module of the engine: the package but its application (cosim/wirestripper/) and its
-    front door (cosim/__init__.py, which offers the application's comparison to notebooks)."""
+    """Every module of the engine: the package but its application (cosim/wirestripper/)."""
     package = ROOT / "cosim"
-    return sorted(p for p in package.rglob("*.py") if "wirestripper" not in p.parts and p != package / "__init__.py")
+    return sorted(p for p in package.rglob("*.py") if "wirestripper" not in p.parts)
 
 
 def test_the_engine_names_nothing_of_the_wire_stripper():

@@ -159,11 +159,30 @@ def test_algorithms_agree_with_each_other(algorithm, extrapolation):
     assert np.max(np.abs(frame["cable.f"].to_numpy() - reference)) < 0.02 * base.max()
 
 
-def test_multirate_cable_every_second_step():
+@pytest.mark.parametrize("model", ["ServoMotor", "GearTrain"])
+def test_multirate_plant_component_every_second_step(model):
+    """A plant FMU stepping every second macro step: the contact force within 0.5 % of its peak of the
+    single-rate run (measured 0.06 % for the motor, 0.11 % for the gear train)."""
     base = cosim.run(DEFAULT, {"simulation.stop": 1.5}, write_files=False).frame["cable.f"]
-    text = DEFAULT.read_text().replace('fmu = "CablePlant"', 'fmu = "CablePlant"\nstep_multiple = 2')
+    text = DEFAULT.read_text().replace(f'fmu = "{model}"', f'fmu = "{model}"\nstep_multiple = 2')
     frame = cosim.run(text, {"simulation.stop": 1.5}, write_files=False).frame
-    assert np.max(np.abs(frame["cable.f"] - base)) < 0.05 * base.max()
+    assert 0 < np.max(np.abs(frame["cable.f"] - base)) < 0.005 * base.max()
+
+
+@pytest.mark.parametrize("component, extra, expected", [
+    ("cable", "", "feeds inputs through"),  # evaluated at every communication point
+    ("controller", "", "sample_period"),  # a block is sampled
+    ("motor", "stop = 2.001", "not a whole number"),  # its last step would overrun the stop time
+])
+def test_multirate_that_cannot_work_is_refused(tmp_path, component, extra, expected):
+    from cosim.checks import ScenarioError
+
+    text = DEFAULT.read_text().replace(f"[components.{component}]", f"[components.{component}]\nstep_multiple = 2")
+    if extra:
+        text = text.replace("stop = 2.0", extra)
+    with pytest.raises(ScenarioError) as info:
+        cosim.load(text)
+    assert info.value.key == f"components.{component}.step_multiple" and expected in str(info.value)
 
 
 def test_gauss_seidel_order_is_derived_from_the_graph():
@@ -244,7 +263,7 @@ def test_the_master_steps_the_oscillator_as_written_out(test_fmus, algorithm, ex
     """Every piece of a macro step — history, extrapolation weights and order at the start, the
     multi-rate step, feed-through at the communication point, recording — against the recursion
     written out above, on two FMUs whose integration is exact for a held input."""
-    H, n = 5e-3, 200
+    H, n = 5e-3, 210  # a whole number of steps of every multiple
     text = OSCILLATOR.read_text().replace('fmu = "../../build/test_fmus/Mass.fmu"',
                                           f'fmu = "../../build/test_fmus/Mass.fmu"\nstep_multiple = {multiple}')
     # an event inside the mass's multi-rate step (it sets d to its own value): the master re-reads

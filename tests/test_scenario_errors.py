@@ -156,3 +156,23 @@ def test_reference_profile_errors(tmp_path):
     err = error_of(write(tmp_path, base + '\n[reference]\ntarget = "controller.f_reff"\nkind = "constant"\n'
                                            'value = 1.0\n'))
     assert err.key == "reference.target" and "did you mean 'f_ref'" in str(err)
+
+
+def test_an_analysis_signal_that_is_not_recorded_is_a_warning(tmp_path):
+    result = cosim.run(write(tmp_path, DEFAULT.replace("stop = 2.0", "stop = 0.1")),
+                       {"record.variables": ["gear.*"]}, write_files=False)
+    warning = next(w for w in result.warnings if "not recorded" in w)
+    assert "force (cable.f)" in warning and "voltage (motor.u)" in warning
+    assert "peak_force_N" not in result.metrics and "max_blade_position_m" in result.metrics
+
+
+@pytest.mark.parametrize("override, key, expected", [
+    ({"analysis.kind": ["generic"]}, "analysis.kind", "unknown analysis"),
+    ({"components.controller.block": {"name": "x"}}, "components.controller.block", "unknown block"),
+    ({"components.controller": "pid_force"}, "components.controller", "expected 'components.controller.KEY'"),
+    ({"components.contoller.block": "pid_force"}, "components.contoller.block", "did you mean 'controller'"),
+])
+def test_malformed_overrides_are_clear_errors(tmp_path, override, key, expected):
+    with pytest.raises(ScenarioError) as info:
+        cosim.run(write(tmp_path, DEFAULT), override, write_files=False)
+    assert info.value.key == key and expected in str(info.value)

@@ -291,12 +291,19 @@ def test_a_design_value_the_model_refuses_is_a_spec_error(tmp_path, faulty_scena
 
 
 def test_report_of_a_grid(tmp_path):
+    """A feed without a strip (the default scenario) has no success: the report shows the metrics
+    against the parameter and no success rate (not a 0 % one)."""
     result = cosim.sweep(write_spec(tmp_path, GRID), "serial", folder=tmp_path / "grid", progress=False)
     text, files = cosim.report.report(result.folder)
-    assert "## Success rate against cable.insulation_thickness" in text and "| 2.6 | 2 |" in text
+    assert "Success rate" not in text and "success" not in result.summary
+    assert "## Against cable.insulation_thickness" in text and "- conductor damage: mean 0 m" in text
     assert all(f.stat().st_size > 1000 for f in files if f.suffix == ".png")
-    stats = cosim.report.metric_stats(result.summary, "success", "cable.insulation_thickness", outcome=True)
-    assert list(stats.runs) == [2, 2] and ((stats.ci95_low <= stats.rate) & (stats.rate <= stats.ci95_high)).all()
+    assert "peak_force_N__cable.insulation_thickness.png" in {f.name for f in files}
+    stats = cosim.report.metric_stats(result.summary, "peak_force_N", "cable.insulation_thickness")
+    assert list(stats.runs) == [2, 2] and list(stats.n) == [2, 2]
+    for value, group in result.summary.groupby("cable.insulation_thickness"):
+        row = stats[stats["cable.insulation_thickness"] == value].iloc[0]
+        assert row["mean"] == pytest.approx(group.peak_force_N.mean()) and row["std"] == pytest.approx(group.peak_force_N.std())
 
 
 # ---- the notebook -----------------------------------------------------------------------------------
@@ -392,3 +399,87 @@ def test_compare_runs_on_the_pool_and_on_dask_with_progress_and_resume(tmp_path)
     assert refused.returncode == 2 and "--resume" in refused.stderr and "Traceback" not in refused.stderr
     text, _ = cosim.report.report(trials)
     assert "## Variants" in text and "| rls_impedance | 2 | 0 |" in text
+    # a smaller design resumed in the same folder: its table has its own runs only
+    smaller = subprocess.run(base[:5] + ["-n", "1", "--controllers", "rls_impedance", "-o", str(tmp_path / "pool"),
+                                         "--resume", "-q"], capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert smaller.returncode == 0, smaller.stderr
+    table = (tmp_path / "pool" / "table.csv").read_text().splitlines()
+    assert len(table) == 2 and table[1].startswith("rls_impedance,1,")
+
+
+# ---- overrides and variants in specs ------------------------------------------------------------
+
+
+def test_a_quoted_override_path_sets_one_parameter_and_a_table_replaces_them(tmp_path):
+    from cosim.runner import structure_of
+
+    full = ROOT / "scenarios" / "full_operation.toml"
+    spec = sweep_module.load_spec({"scenario": str(full), "design": {"kind": "list"},
+                                   "parameters": {"cable.insulation_thickness": {"values": [3.0e-3]}},
+                                   "overrides": {"components.controller.parameters.detect_conductor": 0.0}})
+    start = structure_of(full, spec.runs()[0].overrides).components["controller"].start_values
+    assert start == {"estimate_surface": 1.0, "detect_conductor": 0.0, "insulation_thickness_measured": 3.3e-3}
+    spec = sweep_module.load_spec({"scenario": str(full), "design": {"kind": "list"},
+                                   "parameters": {"cable.insulation_thickness": {"values": [3.0e-3]}},
+                                   "overrides": {"components": {"controller": {"parameters": {"detect_conductor": 0.0}}}}})
+    assert structure_of(full, spec.runs()[0].overrides).components["controller"].start_values == {"detect_conductor": 0.0}
+
+
+def test_a_key_set_by_a_variant_and_by_the_overrides_is_refused(tmp_path):
+    path = write_spec(tmp_path, """
+        [design]
+        kind = "grid"
+        [overrides]
+        "controller.feed_speed" = 1e-3
+        [variants]
+        slow = { "controller.feed_speed" = 5e-4 }
+        fast = { "controller.feed_speed" = 4e-3 }
+        """)
+    with pytest.raises(ScenarioError) as info:
+        sweep_module.load_spec(path)
+    assert info.value.key == "variants.slow" and "[overrides] sets too" in str(info.value)
+
+
+def test_variants_are_paired_by_point_and_replicate(tmp_path):
+    """Two variants on a grid with replicates: the report's Wilcoxon test pairs the runs that share
+    the point and the seed (not every replicate with every other), and a resumed folder whose spec
+    lists the variants in another order still reports."""
+    from cosim.stats import paired_wilcoxon, variant_table
+
+    body = """
+        [design]
+        kind = "grid"
+        replicates = 2
+        seed_parameter = "cable.seed"
+        [parameters]
+        "cable.insulation_thickness" = {{ values = [2.6e-3, 3.0e-3, 3.4e-3] }}
+        [overrides]
+        "simulation.stop" = 0.8
+        "cable.unevenness_amplitude" = 0.3
+        [variants]
+        {first} = {{ "controller.feed_speed" = {first_speed} }}
+        {second} = {{ "controller.feed_speed" = {second_speed} }}
+        """
+    spec = write_spec(tmp_path, body.format(first="slow", first_speed=1.5e-3, second="fast", second_speed=2.5e-3))
+    result = cosim.sweep(spec, "serial", folder=tmp_path / "v", progress=False)
+    summary = result.summary
+    assert len(summary) == 12 and set(summary.variant) == {"slow", "fast"}
+    table = variant_table(summary, ["peak_force_N"], reference="slow").set_index("variant")
+    slow = summary[summary.variant == "slow"].set_index(["point", "replicate"]).peak_force_N
+    fast = summary[summary.variant == "fast"].set_index(["point", "replicate"]).peak_force_N.loc[slow.index]
+    assert table.loc["fast", "peak_force_N_p_vs_slow"] == paired_wilcoxon(slow, fast)  # six pairs
+    again = write_spec(tmp_path, body.format(first="fast", first_speed=2.5e-3, second="slow", second_speed=1.5e-3),
+                       name="again.toml")
+    resumed = cosim.sweep(again, "serial", folder=tmp_path / "v", resume=True, progress=False)
+    assert resumed.computed == []
+    text, _ = cosim.report.report(tmp_path / "v")
+    assert "Wilcoxon signed-rank against fast" in text and "| slow | 6 | 0 |" in text
+
+
+def test_an_unreachable_scheduler_is_a_clear_error(tmp_path):
+    env = {**os.environ, "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "1s"}
+    proc = subprocess.run([sys.executable, "-m", "cosim.cli", "sweep", str(write_spec(tmp_path, GRID)), "--dask",
+                           "tcp://127.0.0.1:9", "-o", str(tmp_path / "out"), "-q"], capture_output=True, text=True,
+                          timeout=120, env=env, cwd=ROOT)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in proc.stderr

@@ -66,8 +66,9 @@ def command(args) -> int:
     print(f"runs          {len(summary)} of {result.total}: " + ", ".join(f"{v} {k}" for k, v in counts.items())
           + f"; {len(result.computed)} computed now")
     print(f"run time      {wall:.1f} s summed over runs")
-    if "success" in summary:
-        print(f"success       {summary.success.fillna(0).mean():.1%} of runs")
+    outcome = spec.analysis.get("outcome")
+    if outcome in summary and summary[outcome].notna().any():
+        print(f"{outcome:<13} {summary[outcome].fillna(0).mean():.1%} of runs")
     for _, row in summary[summary.status != "ok"].head(10).iterrows():
         print(f"  {row.status:<6} {row.run_id}: {row.error.splitlines()[0] if row.error else ''}")
     return 0 if counts.get("ok", 0) == len(summary) else 1

@@ -18,11 +18,11 @@ from .store import manifest as make_manifest
 EXECUTORS = ("serial", "pool", "dask")
 
 
-def task_of(run: Run, scenario_path: str) -> dict:
-    """The plain-data task a worker runs."""
+def task_of(run: Run, scenario_path: str, outcome: str | None = None) -> dict:
+    """The plain-data task a worker runs (`outcome`: the analysis's success metric)."""
     return {"run_id": run.run_id, "index": run.index, "point": run.point, "replicate": run.replicate,
             "seed": run.seed, "variant": run.variant, "parameters": run.parameters, "overrides": run.overrides,
-            "scenario": scenario_path}
+            "scenario": scenario_path, "outcome": outcome}
 
 
 def sweep(spec: str | Path | dict | SweepSpec, executor="pool", *, workers: int | None = None,
@@ -71,7 +71,7 @@ def sweep(spec: str | Path | dict | SweepSpec, executor="pool", *, workers: int 
     design_ids = {r.run_id for r in runs}
     initial = sum(1 for i in finished if i in design_ids)
     scenario_path = str(spec.scenario)
-    tasks = (task_of(r, scenario_path) for r in todo)
+    tasks = (task_of(r, scenario_path, spec.analysis.get("outcome")) for r in todo)
 
     if todo:  # build stale FMUs once here, not in every worker at once
         from ..fmu_build import ensure_built
@@ -103,7 +103,10 @@ def sweep(spec: str | Path | dict | SweepSpec, executor="pool", *, workers: int 
             backend, n = executors.pool(workers, mp_context)
             bar.log(f"process pool of {n} workers")
         elif executor == "dask":
-            backend, n = executors.dask(address, workers)
+            try:
+                backend, n = executors.dask(address, workers)
+            except OSError as exc:  # no scheduler there (distributed raises OSError on a timeout)
+                raise SweepError(f"cannot reach the Dask scheduler at {address}: {exc}") from exc
             bar.log(f"Dask: {n} worker threads ({address or 'LocalCluster'})")
         elif type(executor).__module__.startswith("distributed"):
             backend, n = executors.dask(executor, workers)

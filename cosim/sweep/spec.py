@@ -31,7 +31,6 @@ PARAMETER_KEYS = {"grid": {"min", "max", "steps", "values", "log", "integer"},
                   "lhs": {"min", "max", "values", "log", "integer"}}
 TABLE_MARKERS = {"min", "max", "steps", "values", "log", "integer", "distribution", "mean", "std", "plus"}
 OUTPUT_KEYS = {"folder"}
-SETTING_TABLES = ("simulation", "record", "output", "analysis")
 
 
 @dataclass
@@ -233,6 +232,12 @@ def load_spec(source: str | Path | dict, base_dir: str | Path | None = None) -> 
         if target in parameters:
             raise check.error(key, "is swept itself: a parameter is either swept or linked")
     overrides = flatten_overrides(check.table(data.get("overrides", {}), "overrides", "[overrides]"))
+    for name, variant in variants.items():  # a key set twice would be decided by precedence, silently
+        for key in variant:
+            if key in overrides or key in parameters or key in links:
+                where = "[overrides]" if key in overrides else "[parameters]" if key in parameters else "[links]"
+                raise check.error(join("variants", name), f"sets '{key}', which {where} sets too: give it in one "
+                                  "place")
     output = check.table(data.get("output", {}), "output", "[output]", OUTPUT_KEYS)
     folder = Path(check.string(output["folder"], "output.folder", "a folder path")) if "folder" in output else None
     seed_parameter = design.get("seed_parameter")
@@ -340,7 +345,7 @@ def check_against_structure(spec: SweepSpec, check: Checker) -> None:
     against the variables' declared types and ranges; fills the units and the analysis."""
     from ..analysis import GenericAnalysis, find_analysis
     from ..runner import structure_of
-    from ..structure import value_problem
+    from ..structure import SETTING_TABLES, value_problem
 
     def load(overrides: dict, key: str):
         try:

@@ -78,8 +78,9 @@ def execute(task: dict, cache=None) -> dict:
         frame.to_parquet(buffer)
         payload = buffer.getvalue()
     row.update(metrics)
-    if status != "ok" and "success" in row:
-        row["success"] = 0.0
+    outcome = task.get("outcome")  # the analysis's success metric: a run that failed did not succeed
+    if status != "ok" and outcome and outcome in row:
+        row[outcome] = 0.0
     row.update(status=status, error=error, wall_time_s=time.perf_counter() - started,
                worker=f"{socket.gethostname()}:{os.getpid()}")
     return {"row": row, "frame": payload}

@@ -10,6 +10,14 @@ blocks and the analysis."""
 from . import analysis, baselines, controllers  # noqa: F401  (register the blocks and the analysis)
 
 
+def compare(scenario, *args, **kwargs):
+    """Every force controller on n seeded cables: :func:`cosim.wirestripper.study.compare` (also
+    ``cosim.compare``)."""
+    from .study import compare as _compare
+
+    return _compare(scenario, *args, **kwargs)
+
+
 def add_commands(sub) -> None:
     """The application's commands on the cosim command line."""
     from .study import add_command

@@ -28,15 +28,12 @@ import math
 import numpy as np
 import pandas as pd
 
+from ..analysis import signal_values
+
 RESIDUE_TOLERANCE = 50e-6  # [m] the cut counts as through (CablePlant.residue_tolerance)
 DAMAGE_TOLERANCE = 10e-6  # [m] elastic blade contact on the bare conductor of at most ~50 N (5e6 N/m): no scoring
 SETTLE_EXCLUSION = 0.2  # [s] left out of the stability score after contact and after each jump
 STEADY_WINDOW = 0.5  # [s]
-
-
-def _column(frame: pd.DataFrame, signals: dict[str, str], signal: str):
-    column = signals.get(signal)
-    return frame[column].to_numpy() if column is not None and column in frame.columns else None
 
 
 def _settling_time(t, error, band, start_index) -> float:
@@ -58,22 +55,22 @@ def compute(frame: pd.DataFrame, signals: dict[str, str], jump_times=(), cutting
     if len(frame) == 0:
         return out
     t = frame.index.to_numpy()
-    force = _column(frame, signals, "force")
-    reference = _column(frame, signals, "force_reference")
-    phase = _column(frame, signals, "phase")
+    force = signal_values(frame, signals, "force")
+    reference = signal_values(frame, signals, "force_reference")
+    phase = signal_values(frame, signals, "phase")
     if force is not None:
         out["peak_force_N"] = float(np.max(force))
         contact = np.nonzero(force > 0)[0]
         out["first_contact_s"] = float(t[contact[0]]) if len(contact) else math.nan
     for signal, key in (("cut_depth", "cut_depth_m"), ("conductor_damage", "conductor_damage_m"),
                         ("residue", "residue_m"), ("stripped_length", "stripped_length_m")):
-        values = _column(frame, signals, signal)
+        values = signal_values(frame, signals, signal)
         if values is not None:
             out[key] = float(values[-1])
-    position = _column(frame, signals, "blade_position")
+    position = signal_values(frame, signals, "blade_position")
     if position is not None:
         out["max_blade_position_m"] = float(np.max(position))
-    voltage = _column(frame, signals, "voltage")
+    voltage = signal_values(frame, signals, "voltage")
     if voltage is not None:
         out["max_abs_voltage_V"] = float(np.max(np.abs(voltage)))
         out["saturated_fraction"] = float(np.mean(np.abs(voltage) >= 0.999 * np.max(np.abs(voltage)))) if np.max(
@@ -89,8 +86,8 @@ def compute(frame: pd.DataFrame, signals: dict[str, str], jump_times=(), cutting
         if mask.any():
             out.update(_tracking(t, force, reference, mask, jump_times))
 
-    stiffness = _column(frame, signals, "stiffness_estimate")
-    true_stiffness = _column(frame, signals, "contact_stiffness")
+    stiffness = signal_values(frame, signals, "stiffness_estimate")
+    true_stiffness = signal_values(frame, signals, "contact_stiffness")
     if stiffness is not None and true_stiffness is not None and true_stiffness[-1] > 0:
         out["stiffness_error_pct"] = float(100 * abs(stiffness[-1] - true_stiffness[-1]) / true_stiffness[-1])
         starts = [tj for tj in jump_times if tj <= t[-1]] or ([out.get("first_contact_s")] if force is not None else [])

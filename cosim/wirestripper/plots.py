@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..analysis import signal_values
 from ..plots import line_figure, new_figure
 
 # file -> (quantity, unit, [(signal, label), ...])
@@ -18,11 +19,6 @@ RUN_FIGURES = {
     "current.png": ("motor current", "A", [("current", "armature current i")]),
 }
 PAPER_PAIR = ("rls_impedance", "general_impedance")
-
-
-def _values(frame, signals: dict, signal: str):
-    column = signals.get(signal)
-    return frame[column].to_numpy() if column is not None and column in frame.columns else None
 
 
 def tracking_figure(curves: dict, time, reference, title: str):
@@ -50,10 +46,10 @@ def run_figures(frame, signals: dict, title: str = "") -> dict:
     time = frame.index.to_numpy()
     for filename, (quantity, unit, lines) in RUN_FIGURES.items():
         curves = {label: values for signal, label in lines
-                  if (values := _values(frame, signals, signal)) is not None}
+                  if (values := signal_values(frame, signals, signal)) is not None}
         if curves:
             figures[filename] = line_figure(time, curves, quantity, unit, title)
-    force, reference = _values(frame, signals, "force"), _values(frame, signals, "force_reference")
+    force, reference = signal_values(frame, signals, "force"), signal_values(frame, signals, "force_reference")
     if force is not None and reference is not None:
         figures["force_tracking.png"] = tracking_figure({"contact force f": force}, time, reference, title)
     return figures
@@ -69,13 +65,13 @@ def comparison_figures(frames: dict, signals: dict, title: str = "") -> dict:
     for name, frame in frames.items():
         if len(frame) != len(time):
             continue  # a failed run: shorter; left out of the overlay
-        force = _values(frame, signals, "force")
-        phase = _values(frame, signals, "phase")
+        force = signal_values(frame, signals, "force")
+        phase = signal_values(frame, signals, "phase")
         if phase is not None:  # the error curve only where the force is controlled
             force = np.where(phase == 1.0, force, np.nan)
         curves[name] = force
         if reference is None:
-            reference = _values(frame, signals, "force_reference")
+            reference = signal_values(frame, signals, "force_reference")
     figures = {"comparison_force.png": tracking_figure(curves, time, reference,
                                                        title or "force tracking, every controller (nominal cable)")}
     pair = {k: v for k, v in curves.items() if k in PAPER_PAIR}

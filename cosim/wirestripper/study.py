@@ -79,8 +79,14 @@ def controller_variant(structure, controller: str) -> dict:
     name, _ = parts(structure)
     declared = {spec.name for spec in BLOCKS[controller].declared_variables()}
     given = structure.scenario.data["components"][name].get("parameters", {})
-    return {f"components.{name}.block": controller,
-            f"components.{name}.parameters": {k: v for k, v in given.items() if k in declared}}
+    variant = {f"components.{name}.block": controller,
+               f"components.{name}.parameters": {k: v for k, v in given.items() if k in declared}}
+    # signals the scenario points at the controller explicitly, which this block may not have
+    explicit = structure.scenario.data.get("analysis", {}).get("signals", {})
+    if any(ref.split(".", 1)[0] == name and ref.split(".", 1)[1] not in declared for ref in explicit.values()):
+        variant["analysis.signals"] = {signal: ref for signal, ref in explicit.items()
+                                       if ref.split(".", 1)[0] != name or ref.split(".", 1)[1] in declared}
+    return variant
 
 
 def with_controller(scenario, controller: str):
@@ -106,13 +112,21 @@ def comparison_specs(scenario, n: int = 20, seed: int = 0, controllers: list[str
     if structure.start_value(measured):  # the scenario uses the depth stop: the measurement has an error
         parameters[measured] = {"distribution": "normal", "mean": 0.0, "std": THICKNESS_MEASUREMENT_STD,
                                 "plus": f"{cable}.insulation_thickness"}
+    if structure.scenario.path is None:
+        from ..checks import ScenarioError
+
+        raise ScenarioError(None, "", "a comparison runs its scenario as a sweep, from a file: save the scenario "
+                            "to a .toml file and compare that")
     path = str(Path(structure.scenario.path).resolve())
+    # the scenario's own overrides go to every run; those of the controller are in each variant already
+    overrides = {key: value for key, value in structure.scenario.overrides.items()
+                 if not key.startswith((f"{controller}.", f"components.{controller}."))}
     title = structure.title
     trials = {"title": f"{title}: every controller on {n} cables", "scenario": path,
               "design": {"kind": "random", "n": n, "seed": 1, "draw_seed": seed, "seed_parameter": f"{cable}.seed"},
-              "parameters": parameters, "variants": variants}
+              "parameters": parameters, "variants": variants, "overrides": overrides}
     nominal = {"title": f"{title}: every controller on the nominal cable", "scenario": path,
-               "design": {"kind": "grid"}, "variants": variants}
+               "design": {"kind": "grid"}, "variants": variants, "overrides": overrides}
     return trials, nominal
 
 
@@ -124,14 +138,19 @@ class Comparison:
     nominal: object  # SweepResult
     table: pd.DataFrame
     folder: Path
+    trial_ids: frozenset = frozenset()  # the runs of this comparison's design (a resumed folder may hold others)
+    nominal_ids: frozenset = frozenset()
 
     @property
     def runs(self) -> pd.DataFrame:
-        return self.trials.summary
+        summary = self.trials.summary
+        return summary[summary.run_id.isin(self.trial_ids)].reset_index(drop=True) if self.trial_ids else summary
 
     def nominal_frames(self) -> dict:
         """Controller -> its frame on the scenario's own cable."""
         summary = self.nominal.summary
+        if self.nominal_ids:
+            summary = summary[summary.run_id.isin(self.nominal_ids)]
         return {row.variant: self.nominal.frame(row.run_id) for _, row in summary.iterrows() if row.frame_file}
 
     def figures(self) -> dict:
@@ -164,9 +183,12 @@ def compare(scenario, n: int = 20, seed: int = 0, controllers: list[str] | None 
     trials_spec, nominal_spec = comparison_specs(structure, n, seed, controllers)
     kwargs = dict(executor=executor, workers=workers, address=address, resume=resume, overwrite=overwrite,
                   retry_failed=retry_failed, progress=progress)
-    trials = sweep(load_spec(trials_spec), folder=folder / "trials", **kwargs)
-    nominal = sweep(load_spec(nominal_spec), folder=folder / "nominal", **kwargs)
-    comparison = Comparison(trials, nominal, summarise(trials.summary), folder)
+    trials_spec, nominal_spec = load_spec(trials_spec), load_spec(nominal_spec)
+    trials = sweep(trials_spec, folder=folder / "trials", **kwargs)
+    nominal = sweep(nominal_spec, folder=folder / "nominal", **kwargs)
+    comparison = Comparison(trials, nominal, pd.DataFrame(), folder,
+                            frozenset(r.run_id for r in trials_spec.runs()), frozenset(r.run_id for r in nominal_spec.runs()))
+    comparison.table = summarise(comparison.runs)
     write(comparison)
     return comparison
 

@@ -125,6 +125,27 @@ def number_problem(value, *, positive: bool = False, integer: bool = False, mini
     return None
 
 
+def value_problem(spec, ref: str, value) -> str | None:
+    """What is wrong with setting `ref` (a variable of VariableSpec `spec`) to `value` (type,
+    finiteness, the declared range), or None."""
+    if not spec.settable:
+        return f"{ref} is a {spec.causality}: only parameters and inputs can be set"
+    if spec.type == "Boolean":
+        return None if isinstance(value, bool) else f"{ref} is a Boolean: expected true or false, got {value!r}"
+    if spec.type not in ("Real", "Integer", "Enumeration"):
+        return f"{ref} is a {spec.type}: cosim sets Real, Integer and Boolean variables"
+    integer = spec.type != "Real"
+    what = f"an integer ({ref} is an {spec.type})" if integer else f"a number ({ref} [{spec.unit}] is a Real)"
+    problem = number_problem(value, integer=integer, what=what)
+    if problem:
+        return problem
+    if (spec.min is not None and value < spec.min) or (spec.max is not None and value > spec.max):
+        lo = "-inf" if spec.min is None else f"{spec.min:g}"
+        hi = "inf" if spec.max is None else f"{spec.max:g}"
+        return f"{value!r} is outside the declared range [{lo}, {hi}] {spec.unit} of {ref}"
+    return None
+
+
 class Checker:
     """Errors and value checks for one user file (its path and text, for line numbers)."""
 

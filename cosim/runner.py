@@ -14,7 +14,8 @@ from .analysis import analysis_of
 from .master import Execution, SimulationFailed
 from .results import Result, make_frame, write
 from .slaves import Component, ComponentError, FMUSlave, SlaveCache
-from .structure import Scenario, ScenarioWarning, SystemStructure, load
+from .scenario import Scenario, ScenarioWarning
+from .structure import SystemStructure, load
 
 
 class RunFailed(RuntimeError):

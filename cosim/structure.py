@@ -18,16 +18,15 @@ The file format is documented in the README ("Scenario files").
 
 from __future__ import annotations
 
-import copy
 import fnmatch
-import hashlib
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from .checks import Checker, ScenarioError, join, nearest, number_problem, read_toml
+from .checks import join, nearest, value_problem
 from .descriptions import DescriptionError, ModelDescription, VariableSpec, describe_block, read_fmu
 from .master import Connection, Event, Settings, feedthrough_order, stepping_order
+from .scenario import Scenario, ScenarioWarning, read
 from .units import same_dimension
 
 TOP_KEYS = {"title", "description", "connections", "simulation", "components", "reference", "events",
@@ -41,100 +40,6 @@ ANALYSIS_KEYS = {"kind", "signals"}
 ALGORITHMS = ("jacobi", "gauss-seidel")
 FORMATS = ("parquet", "csv")
 REFERENCE_COMPONENT = "reference"
-SETTING_TABLES = ("simulation", "record", "output", "analysis")  # an override 'simulation.stop' etc.
-
-
-class ScenarioWarning(UserWarning):
-    pass
-
-
-# ---- the scenario document ---------------------------------------------------------------------------
-
-
-@dataclass
-class Scenario:
-    """A scenario document as written, with the text it came from and the overrides applied to it."""
-
-    data: dict  # after the overrides
-    path: Path | None
-    text: str
-    overrides: dict = field(default_factory=dict)
-    original: dict = field(default_factory=dict, repr=False)  # before the overrides
-
-    @property
-    def name(self) -> str:
-        return self.path.stem if self.path else "scenario"
-
-    @property
-    def base_dir(self) -> Path:
-        return self.path.parent if self.path else Path.cwd()
-
-    @property
-    def hash(self) -> str:
-        digest = hashlib.sha256(self.text.encode())
-        digest.update(repr(sorted(self.overrides.items())).encode())
-        return digest.hexdigest()
-
-    def checker(self) -> Checker:
-        return Checker(self.path, self.text)
-
-
-def read(source: str | Path | dict | Scenario, overrides: dict | None = None) -> Scenario:
-    """A scenario document from a path, TOML text, a parsed dict or a Scenario (whose overrides stay,
-    under the new ones), with `overrides` applied ('component.parameter', 'simulation.key', ... ->
-    value; see :func:`apply_override`)."""
-    if isinstance(source, Scenario):
-        data, text, path = source.original, source.text, source.path
-        overrides = {**source.overrides, **(overrides or {})}
-    elif isinstance(source, dict):
-        data, text, path = source, repr(source), None
-    else:
-        data, text, path = read_toml(source, "scenario file")
-    scenario = Scenario(data=copy.deepcopy(data), path=path, text=text, overrides=dict(overrides or {}),
-                        original=copy.deepcopy(data))
-    for key, value in scenario.overrides.items():
-        apply_override(scenario, key, value)
-    return scenario
-
-
-def apply_override(scenario: Scenario, key: str, value) -> None:
-    """Apply one override to the document: 'component.parameter' sets a start value;
-    'simulation.stop', 'record.variables', 'output.folder', 'analysis.signals.x' set a setting;
-    'components.NAME.KEY' replaces a key of a component's table (e.g. its block)."""
-    check = scenario.checker()
-    parts = key.split(".")
-    if len(parts) < 2 or not all(parts):
-        raise ScenarioError(scenario.path, key, "an override is 'component.parameter=value' or "
-                            "'simulation.key=value'")
-    head, rest = parts[0], parts[1:]
-    data = scenario.data
-    if head in SETTING_TABLES:
-        table = data.setdefault(head, {})
-        for part in rest[:-1]:
-            table = table.setdefault(part, {})
-            if not isinstance(table, dict):
-                raise ScenarioError(scenario.path, key, f"'{part}' is not a table")
-        table[rest[-1]] = value
-        return
-    components = data.get("components", {})
-    if head == "components":  # a path into a component's table: its block, its parameters table, ...
-        if rest[0] not in components:
-            raise ScenarioError(scenario.path, key, f"no component '{rest[0]}'{nearest(rest[0], components)}; the "
-                                f"components are {sorted(components)}")
-        if len(rest) < 2:
-            raise ScenarioError(scenario.path, key, f"expected 'components.{rest[0]}.KEY' (its block, fmu, "
-                                "parameters, step_multiple, or parameters.NAME)")
-        table = components[rest[0]]
-        for part in rest[1:-1]:
-            table = table.setdefault(part, {})
-            if not isinstance(table, dict):
-                raise ScenarioError(scenario.path, key, f"'{part}' is not a table")
-        table[rest[-1]] = copy.deepcopy(value)
-        return
-    if head not in components:
-        raise check.error(key, f"no component '{head}'{nearest(head, components)}; the components are "
-                          f"{sorted(components)}", line_key="components")
-    components[head].setdefault("parameters", {})[".".join(rest)] = value
 
 
 # ---- the structure ---------------------------------------------------------------------------------
@@ -246,26 +151,6 @@ class SystemStructure:
 
 
 # ---- loading -------------------------------------------------------------------------------------
-
-
-def value_problem(spec: VariableSpec, ref: str, value) -> str | None:
-    """What is wrong with setting `ref` to `value` (type, finiteness, the declared range), or None."""
-    if not spec.settable:
-        return f"{ref} is a {spec.causality}: only parameters and inputs can be set"
-    if spec.type == "Boolean":
-        return None if isinstance(value, bool) else f"{ref} is a Boolean: expected true or false, got {value!r}"
-    if spec.type not in ("Real", "Integer", "Enumeration"):
-        return f"{ref} is a {spec.type}: cosim sets Real, Integer and Boolean variables"
-    integer = spec.type != "Real"
-    what = f"an integer ({ref} is an {spec.type})" if integer else f"a number ({ref} [{spec.unit}] is a Real)"
-    problem = number_problem(value, integer=integer, what=what)
-    if problem:
-        return problem
-    if (spec.min is not None and value < spec.min) or (spec.max is not None and value > spec.max):
-        lo = "-inf" if spec.min is None else f"{spec.min:g}"
-        hi = "inf" if spec.max is None else f"{spec.max:g}"
-        return f"{value!r} is outside the declared range [{lo}, {hi}] {spec.unit} of {ref}"
-    return None
 
 
 def load(source: str | Path | dict | Scenario, overrides: dict | None = None) -> SystemStructure:

@@ -345,7 +345,8 @@ def check_against_structure(spec: SweepSpec, check: Checker) -> None:
     against the variables' declared types and ranges; fills the units and the analysis."""
     from ..analysis import GenericAnalysis, find_analysis
     from ..runner import structure_of
-    from ..structure import SETTING_TABLES, value_problem
+    from ..checks import value_problem
+    from ..scenario import SETTING_TABLES
 
     def load(overrides: dict, key: str):
         try:

@@ -1,0 +1,103 @@
+"""Scenario documents: a scenario file (or TOML text, or a dict) as written, with the overrides of
+``--set``, ``cosim.run(..., overrides)`` and sweeps applied to it. :mod:`cosim.structure` reads a
+document into a checked system structure."""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .checks import Checker, ScenarioError, nearest, read_toml
+
+SETTING_TABLES = ("simulation", "record", "output", "analysis")  # an override 'simulation.stop' etc.
+
+
+class ScenarioWarning(UserWarning):
+    pass
+
+
+@dataclass
+class Scenario:
+    """A scenario document as written, with the text it came from and the overrides applied to it."""
+
+    data: dict  # after the overrides
+    path: Path | None
+    text: str
+    overrides: dict = field(default_factory=dict)
+    original: dict = field(default_factory=dict, repr=False)  # before the overrides
+
+    @property
+    def name(self) -> str:
+        return self.path.stem if self.path else "scenario"
+
+    @property
+    def base_dir(self) -> Path:
+        return self.path.parent if self.path else Path.cwd()
+
+    @property
+    def hash(self) -> str:
+        digest = hashlib.sha256(self.text.encode())
+        digest.update(repr(sorted(self.overrides.items())).encode())
+        return digest.hexdigest()
+
+    def checker(self) -> Checker:
+        return Checker(self.path, self.text)
+
+
+def read(source: str | Path | dict | Scenario, overrides: dict | None = None) -> Scenario:
+    """A scenario document from a path, TOML text, a parsed dict or a Scenario (whose overrides stay,
+    under the new ones), with `overrides` applied ('component.parameter', 'simulation.key', ... ->
+    value; see :func:`apply_override`)."""
+    if isinstance(source, Scenario):
+        data, text, path = source.original, source.text, source.path
+        overrides = {**source.overrides, **(overrides or {})}
+    elif isinstance(source, dict):
+        data, text, path = source, repr(source), None
+    else:
+        data, text, path = read_toml(source, "scenario file")
+    scenario = Scenario(data=copy.deepcopy(data), path=path, text=text, overrides=dict(overrides or {}),
+                        original=copy.deepcopy(data))
+    for key, value in scenario.overrides.items():
+        apply_override(scenario, key, value)
+    return scenario
+
+
+def apply_override(scenario: Scenario, key: str, value) -> None:
+    """Apply one override to the document: 'component.parameter' sets a start value;
+    'simulation.stop', 'record.variables', 'output.folder', 'analysis.signals.x' set a setting;
+    'components.NAME.KEY' replaces a key of a component's table (e.g. its block)."""
+    check = scenario.checker()
+    parts = key.split(".")
+    if len(parts) < 2 or not all(parts):
+        raise ScenarioError(scenario.path, key, "an override is 'component.parameter=value' or "
+                            "'simulation.key=value'")
+    head, rest = parts[0], parts[1:]
+    data = scenario.data
+    if head in SETTING_TABLES:
+        _set_path(scenario, key, data.setdefault(head, {}), rest, value)
+        return
+    components = data.get("components", {})
+    if head == "components":  # a path into a component's table: its block, its parameters table, ...
+        if rest[0] not in components:
+            raise ScenarioError(scenario.path, key, f"no component '{rest[0]}'{nearest(rest[0], components)}; the "
+                                f"components are {sorted(components)}")
+        if len(rest) < 2:
+            raise ScenarioError(scenario.path, key, f"expected 'components.{rest[0]}.KEY' (its block, fmu, "
+                                "parameters, step_multiple, or parameters.NAME)")
+        _set_path(scenario, key, components[rest[0]], rest[1:], copy.deepcopy(value))
+        return
+    if head not in components:
+        raise check.error(key, f"no component '{head}'{nearest(head, components)}; the components are "
+                          f"{sorted(components)}", line_key="components")
+    components[head].setdefault("parameters", {})[".".join(rest)] = value
+
+
+def _set_path(scenario: Scenario, key: str, table: dict, parts: list[str], value) -> None:
+    """table[parts[0]]...[parts[-1]] = value, making the tables on the way."""
+    for part in parts[:-1]:
+        table = table.setdefault(part, {})
+        if not isinstance(table, dict):
+            raise ScenarioError(scenario.path, key, f"'{part}' is not a table")
+    table[parts[-1]] = value

@@ -61,6 +61,11 @@ class ModelDescription:
         feed-through, or a sampled block."""
         return self.sampled or any(self.feedthrough.values())
 
+    @property
+    def can_get_and_set_state(self) -> bool:
+        """An FMU that saves and restores its state (fmi2Get/SetFMUstate): a step can be redone."""
+        return self.kind == "fmu" and bool(getattr(self.fmi.coSimulation, "canGetAndSetFMUstate", False))
+
     def default_recorded(self) -> list[str]:
         """What is recorded when a scenario does not say: every input and output, and for blocks
         also their locals (a block's internal signals are cheap to read and what one wants to see)."""

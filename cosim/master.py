@@ -7,7 +7,9 @@ boundaries; a *recorder* (observer) keeps chosen variables in a preallocated arr
 One macro step k -> k+1, from t_k = t0 + k H (time is always the step count times H, never a float
 accumulated step by step), reads top to bottom in :meth:`Execution._macro_step`:
 
-1. events due at t_k are applied and direct feed-through is re-evaluated;
+1. conditions still waiting are checked on the values at t_k (a condition that holds schedules its
+   event here or `delay` later); events due at t_k are applied and direct feed-through is
+   re-evaluated;
 2. the values at t_k are recorded (every `decimation`-th step), stamped t_k;
 3. the outputs at t_k enter the history from which inputs are extrapolated: order 0 holds y_k,
    orders 1 and 2 feed the mean of the linear/quadratic extrapolation over the step (the
@@ -60,13 +62,17 @@ class Connection:
 
 @dataclass(frozen=True)
 class Event:
-    """Set `component.variable` to `value` at the macro-step boundary `step` (t = start + step H)."""
+    """Set `component.variable` to `value` at the macro-step boundary `step` (t = start + step H),
+    or — a condition event — at the first boundary where `condition` holds, or `delay` [s] after it
+    (the first boundary at or past that time)."""
 
-    time: float  # [s]
+    time: float  # [s]; nan for a condition event
     component: str
     variable: str
     value: float
     step: int = 0
+    condition: object = None  # cosim.conditions.Condition
+    delay: float = 0.0  # [s]
 
 
 @dataclass
@@ -261,9 +267,14 @@ class Execution:
         self._weights = {(order, m): extrapolation_weights(order, m) for order in range(3)
                          for m in {1, *[plan.multiple for plan in self._stepping]}}
         self._gauss_seidel = gauss_seidel
-        self.events = structure.events  # sorted by step, then declaration order
-        self._next_event = 0  # index into self.events
-        self._next_event_step = self.events[0].step if self.events else -1
+        # scheduled events (sorted by step, then declaration order) and condition events, whose
+        # conditions read the staging row of the recorded values
+        self.events = [ev for ev in structure.events if ev.condition is None]
+        self.condition_events = [ev for ev in structure.events if ev.condition is not None]
+        column = {name: k for k, name in enumerate(self.columns)}
+        self._conditions = [ev.condition.bind(column, self._stage) for ev in self.condition_events]
+        self.fired: list[tuple[float, Event]] = []  # (time the condition held [s], event) of this run
+        self._reset_events()
         self.rows_written = 0
 
     # -- running --
@@ -410,8 +421,7 @@ class Execution:
         Raises SimulationFailed (the rows so far stay in self.record)."""
         s = self.settings
         H, t0, n = s.step, s.start, self.n_steps
-        self._next_event = 0  # a second run replays every event
-        self._next_event_step = self.events[0].step if self.events else -1
+        self._reset_events()  # a second run replays every event
         try:
             self.initialize()
             for k in range(n):
@@ -424,7 +434,9 @@ class Execution:
         return self.rows_written
 
     def _macro_step(self, k: int, t: float, t_next: float, H: float) -> None:
-        # 1. events at the macro-step boundary t_k
+        # 1. events at the macro-step boundary t_k: conditions that now hold schedule theirs
+        if self._watching:
+            self._watch_conditions(k, t)
         if k == self._next_event_step:
             self._apply_events(k, t)
         # 2. record the values at t_k
@@ -487,18 +499,65 @@ class Execution:
         raise ComponentError(comp, time, "a non-finite output", "non-finite values in " + ", ".join(bad),
                              list(getattr(self.by_name[comp], "log_lines", [])))
 
+    def _reset_events(self) -> None:
+        self._next_event = 0  # index into self.events
+        self._due: list[tuple[int, int, Event]] = []  # condition events that fired: (step, declaration, event)
+        self._watching = list(range(len(self.condition_events)))  # conditions not yet held
+        self.fired = []
+        self._schedule_next_event()
+
+    def _schedule_next_event(self) -> None:
+        steps = [self.events[self._next_event].step] if self._next_event < len(self.events) else []
+        steps += [self._due[0][0]] if self._due else []
+        self._next_event_step = min(steps) if steps else -1
+
+    def _watch_conditions(self, k: int, t: float) -> None:
+        """Check the conditions still waiting on the values at t_k; one that holds schedules its event
+        at this boundary, or `delay` later (the first boundary at or past t_k + delay)."""
+        for recorder in self._recorders:  # the staging row: the values at t_k
+            recorder()
+        for record, multiple in self._multirate_recorders:
+            if k % multiple == 0:
+                record()
+        held = [j for j in self._watching if self._conditions[j](t)]
+        if not held:
+            return
+        H = self.settings.step
+        for j in held:
+            self._watching.remove(j)
+            ev = self.condition_events[j]
+            self.fired.append((t, ev))
+            self._due.append((k + math.ceil(ev.delay / H - 1e-9), j, ev))
+        self._due.sort(key=lambda item: (item[0], item[1]))
+        self._schedule_next_event()
+
     def _apply_events(self, k: int, t: float) -> None:
         events = self.events
         while self._next_event < len(events) and events[self._next_event].step == k:
             ev = events[self._next_event]
             self._next_event += 1
             self.by_name[ev.component].set_value(ev.variable, ev.value, t)
-        self._next_event_step = events[self._next_event].step if self._next_event < len(events) else -1
+        while self._due and self._due[0][0] == k:  # condition events after the scheduled ones
+            ev = self._due.pop(0)[2]
+            self.by_name[ev.component].set_value(ev.variable, ev.value, t)
+        self._schedule_next_event()
         for plan in self._stepping:  # an event may change an output at once (a gain, a scale)
             if plan.component.name not in self.ft_order and k % plan.multiple == 0:
                 plan.read_outputs()
                 self._publish(plan)
         self._evaluate_feedthrough(t)
+
+    def fired_log(self) -> list[dict]:
+        """The condition events of the run that fired: when their condition held [s] and when they
+        were applied [s] (the first boundary at or past held + delay; later than the run's end: never)."""
+        H, t0 = self.settings.step, self.settings.start
+        log = []
+        for held, ev in self.fired:
+            applied = t0 + (round((held - t0) / H) + math.ceil(ev.delay / H - 1e-9)) * H
+            log.append({"when": ev.condition.text, "held_s": held, "delay_s": ev.delay,
+                        "applied_s": applied if applied <= self.settings.stop + 1e-9 * H else None,
+                        "set": f"{ev.component}.{ev.variable}", "value": ev.value})
+        return log
 
     def _record_row(self, k: int) -> None:
         if k % self.settings.decimation:

@@ -30,6 +30,7 @@ class Result:
     warnings: list[str] = field(default_factory=list)
     folder: Path | None = None
     metadata: dict = field(default_factory=dict)  # what metadata.json holds (a result read back)
+    fired_events: list = field(default_factory=list)  # condition events that fired: dicts (when, held_s, ...)
 
     @property
     def ok(self) -> bool:
@@ -144,6 +145,7 @@ def write(result: Result, folder: Path, fmt: str = "parquet") -> list[Path]:
         "units": result.units,
         "metrics": result.metrics,
         "warnings": result.warnings,
+        "fired_events": result.fired_events,
     }
     meta_file = folder / METADATA_FILE
     meta_file.write_text(json.dumps(meta, indent=2, default=_json_default))
@@ -175,4 +177,5 @@ def read_run(folder: str | Path) -> Result:
     meta = json.loads((folder / METADATA_FILE).read_text())
     return Result(frame=read_frame(folder), metrics=dict(meta.get("metrics", {})), status=meta.get("status", "ok"),
                   error=meta.get("error"), wall_time=float(meta.get("wall_time_s", 0.0)),
-                  warnings=list(meta.get("warnings", [])), folder=folder, metadata=meta)
+                  warnings=list(meta.get("warnings", [])), folder=folder, metadata=meta,
+                  fired_events=list(meta.get("fired_events", [])))

@@ -82,7 +82,7 @@ def run(scenario: str | Path | dict | Scenario | SystemStructure, overrides: dic
     structure = structure_of(scenario, _normalise_overrides(overrides, kwargs))
     fmt = fmt or structure.output.format
     folder = Path(output) if output is not None else (structure.output.folder or Path("results") / structure.name)
-    status, error, rows, wall = "ok", None, 0, 0.0
+    status, error, rows, wall, fired = "ok", None, 0, 0.0, []
     units = structure.units
     try:
         components = instantiate(structure, cache)
@@ -99,11 +99,12 @@ def run(scenario: str | Path | dict | Scenario | SystemStructure, overrides: dic
                 status, error, rows = "failed", str(exc), exc.rows
             wall = _time.perf_counter() - started
             frame = make_frame(execution.times()[:rows], np.array(execution.record[:rows]), execution.columns, units)
+            fired = execution.fired_log()
         finally:
             execution.close()
     result = Result(frame=frame, metrics=analysis_of(structure).metrics(frame), structure=structure, status=status,
                     error=error,
-                    wall_time=wall, warnings=list(structure.warnings), folder=folder)
+                    wall_time=wall, warnings=list(structure.warnings), folder=folder, fired_events=fired)
     if write_files:
         result.files = write(result, folder, fmt)
         if plot and len(frame):

@@ -19,6 +19,7 @@ The file format is documented in the README ("Scenario files").
 from __future__ import annotations
 
 import fnmatch
+import math
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -34,7 +35,7 @@ TOP_KEYS = {"title", "description", "connections", "simulation", "components", "
             "record", "output", "analysis"}
 SIMULATION_KEYS = {"start", "stop", "step", "algorithm", "extrapolation", "order"}
 COMPONENT_KEYS = {"fmu", "block", "parameters", "step_multiple"}
-EVENT_KEYS = {"time", "set", "value"}
+EVENT_KEYS = {"time", "when", "delay", "set", "value"}
 RECORD_KEYS = {"variables", "decimation"}
 OUTPUT_KEYS = {"folder", "format"}
 ANALYSIS_KEYS = {"kind", "signals"}
@@ -131,6 +132,7 @@ class SystemStructure:
         """(time, value) of every event that sets `ref`, in time order."""
         name, var = ref.split(".", 1)
         return [(ev.time, ev.value) for ev in self.events if ev.component == name and ev.variable == var]
+    # (a condition event's time is nan: it happens when its condition holds)
 
     def variables(self):
         """Every variable of every component as a DataFrame (component, variable, causality, type,
@@ -186,6 +188,10 @@ class _Loader:
                     self.warn(f"input {ref} is not connected: it keeps its start value {spec.start}")
         events = self.events(data.get("events", []), components, driven, settings)
         recorded, decimation = self.recording(data.get("record", {}), components)
+        # a condition reads recorded values: what a condition reads is recorded
+        recorded += [ref for ev in events if ev.condition is not None for ref in ev.condition.references
+                     if ref not in recorded]
+        recorded = list(dict.fromkeys(recorded))
         settings = replace(settings, decimation=decimation,
                            step_multiples={c.name: c.step_multiple for c in components.values()})
         output = self.output(data.get("output", {}))
@@ -425,8 +431,10 @@ class _Loader:
         for k, ev in enumerate(items):
             key = f"events[{k}]"
             check.table(ev, key, "an event", EVENT_KEYS)
-            check.require(ev, EVENT_KEYS, key, "an event")
-            time = check.number(ev["time"], f"{key}.time")
+            check.require(ev, ("set", "value"), key, "an event")
+            if ("time" in ev) == ("when" in ev):
+                raise check.error(key, "an event needs either 'time' (a scheduled event) or 'when' (a condition "
+                                  "over variables, e.g. when = \"controller.phase >= 2\"), not both", line_key=key)
             comp, var = self.variable(components, ev["set"], f"{key}.set")
             spec, ref = comp.variables[var], f"{comp.name}.{var}"
             free_input = spec.causality == "input" and ref not in driven
@@ -435,6 +443,13 @@ class _Loader:
                                   f"a {spec.variability} {spec.causality}"
                                   f"{', connected from ' + driven[ref] if ref in driven else ''})")
             value = self.value(comp.name, spec, ev["value"], f"{key}.value")
+            if "when" in ev:
+                events.append(self.condition_event(ev, key, components, comp.name, var, float(value)))
+                continue
+            if "delay" in ev:
+                raise check.error(f"{key}.delay", "'delay' belongs to a condition event ('when'); a scheduled "
+                                  "event happens at its 'time'")
+            time = check.number(ev["time"], f"{key}.time")
             if not settings.start <= time <= settings.stop:  # e.g. a run shortened by an override
                 self.warn(f"{key} at t = {time} s lies outside [{settings.start}, {settings.stop}] s: it never happens")
                 continue
@@ -443,8 +458,26 @@ class _Loader:
                 raise check.error(f"{key}.time", f"t = {time} s is not on a macro-step boundary (a multiple of the "
                                   f"step {settings.step} s after the start)")
             events.append(Event(float(time), comp.name, var, float(value), int(step)))
-        events.sort(key=lambda ev: ev.step)  # stable: declaration order within a step
+        # scheduled events by step (stable: declaration order within a step); condition events after them
+        events.sort(key=lambda ev: (ev.condition is not None, ev.step))
         return events
+
+    def condition_event(self, ev, key, components, name, var, value) -> Event:
+        """A [[events]] table with 'when': its condition checked against the components' variables."""
+        from .conditions import ConditionError, parse
+
+        check = self.check
+        try:
+            condition = parse(ev["when"])
+        except ConditionError as exc:
+            raise check.error(f"{key}.when", str(exc)) from None
+        for ref in condition.references:
+            self.variable(components, ref, f"{key}.when", needle=ref)
+            if components[ref.split(".", 1)[0]].variables[ref.split(".", 1)[1]].type not in ("Real", "Integer",
+                                                                                            "Boolean"):
+                raise check.error(f"{key}.when", f"{ref} is not a number")
+        delay = check.number(ev.get("delay", 0.0), f"{key}.delay", minimum=0.0)
+        return Event(math.nan, name, var, value, -1, condition=condition, delay=float(delay))
 
     # -- [record], [output], [analysis]
 

@@ -77,6 +77,48 @@ def test_event_applies_at_its_boundary_and_rows_are_stamped_with_their_time(tmp_
     assert force.loc[1.498] == pytest.approx(before, rel=1e-3)
 
 
+def oscillator_with(tmp_path, events: str) -> Path:
+    text = OSCILLATOR.read_text().replace("../../build", str(ROOT / "build")) + events
+    path = tmp_path / "conditional.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.0123])
+def test_a_condition_event_applies_at_the_first_boundary_where_it_holds(test_fmus, tmp_path, delay):
+    """`when` over an FMU output: the run equals the unconditioned one up to the first boundary where
+    the mass has swung through zero (plus the delay, rounded up to a boundary), and changes there."""
+    plain = cosim.run(oscillator_with(tmp_path, ""), write_files=False).frame
+    crossing = plain.index[np.argmax(plain["mass.x"].to_numpy() < 0)]
+    events = (f'\n[[events]]\nwhen = "mass.x < 0 and time > 0.01"\ndelay = {delay}\nset = "spring.d"\nvalue = 40.0\n'
+              '\n[[events]]\nwhen = "abs(spring.f) > 1e9"\nset = "spring.d"\nvalue = 0.0\n')  # never holds
+    result = cosim.run(oscillator_with(tmp_path, events), write_files=True, output=tmp_path / "out")
+    frame = result.frame
+    applied = round(crossing + math.ceil(delay / 1e-4 - 1e-9) * 1e-4, 12)
+    before = frame.index < applied
+    assert np.array_equal(frame.loc[before, "mass.x"], plain.loc[before, "mass.x"])
+    # at the boundary the damper's force changes at once (f = -(k x + d v), v ~ -1 m/s near x = 0)
+    assert frame.loc[applied, "spring.f"] - plain.loc[applied, "spring.f"] > 30
+    assert frame["mass.x"].iloc[-1] != pytest.approx(plain["mass.x"].iloc[-1], abs=1e-3)
+    log = json.loads((tmp_path / "out" / "metadata.json").read_text())["fired_events"]
+    assert len(log) == 1 and log[0]["held_s"] == pytest.approx(crossing, abs=1e-12)
+    assert log[0]["applied_s"] == pytest.approx(applied, abs=1e-12) and log[0]["set"] == "spring.d"
+
+
+def test_a_condition_reads_a_block_and_fires_once(tmp_path):
+    """A condition over a Python block's local (the wire-stripper controller's phase) fires once, at
+    the first boundary where it holds, even though it holds on afterwards."""
+    scenario = ROOT / "scenarios" / "full_operation.toml"
+    result = cosim.run(scenario, {"simulation.stop": 3.0}, write_files=False)
+    phase = result.frame["controller.phase"]
+    first_hold = phase.index[np.argmax(phase.to_numpy() >= 2)]
+    assert [e["held_s"] for e in result.fired_events] == [first_hold] * 3
+    rotation = result.frame["cable.rotation_speed"] if "cable.rotation_speed" in result.frame else None
+    stripped = result.frame["cable.stripped_length"]
+    assert stripped.loc[:first_hold].max() == 0 and stripped.iloc[-1] > 0  # the strip began with the hold
+    assert rotation is None or rotation.loc[first_hold] == 5.0
+
+
 def test_two_runs_are_identical_and_independent_of_hash_seed(tmp_path):
     a = cosim.run(DEFAULT, write_files=False).frame
     b = cosim.run(DEFAULT, write_files=False).frame

@@ -129,6 +129,28 @@ def test_event_checks(tmp_path):
     assert "connected from gear.x" in str(err)
 
 
+@pytest.mark.parametrize("table, key, expected", [
+    ('when = "cable.f > 1"\ntime = 0.05', "events[0]", "either 'time'"),
+    ('value_missing = 1', "events[0].value_missing", "unknown key"),
+    ('when = "cable.residu > 1"', "events[0].when", "cable has no variable 'residu' (did you mean 'residue'?)"),
+    ('when = "cabel.f > 1"', "events[0].when", "unknown component 'cabel'"),
+    ('when = "f > 1"', "events[0].when", "unknown name 'f'"),
+    ('when = "cable.f >"', "events[0].when", "not an expression"),
+    ('when = "__import__(\'os\').system(\'true\')"', "events[0].when", "the only functions are abs, min and max"),
+    ('when = "cable.f[0] > 1"', "events[0].when", "is not allowed in a condition"),
+    ('when = 3', "events[0].when", "expected an expression"),
+    ('when = "cable.f > 1"\ndelay = -1.0', "events[0].delay", "expected a number >= 0.0"),
+    ('time = 0.05\ndelay = 1.0', "events[0].delay", "belongs to a condition event"),
+])
+def test_condition_event_checks(tmp_path, table, key, expected):
+    base = DEFAULT.replace("stop = 2.0", "stop = 0.1")
+    body = table if "value_missing" in table else table + '\nset = "cable.stiffness_scale"\nvalue = 2.0'
+    if "value_missing" in table:
+        body = 'when = "cable.f > 1"\nset = "cable.stiffness_scale"\nvalue = 2.0\n' + table
+    err = error_of(write(tmp_path, base + f"\n[[events]]\n{body}\n"))
+    assert err.key == key and expected in str(err), str(err)
+
+
 def test_cli_exit_code_2_and_no_traceback(tmp_path):
     path = write(tmp_path, DEFAULT.replace("algorithm = \"gauss-seidel\"", "algorithm = \"gauss-siedel\""))
     proc = subprocess.run([sys.executable, "-m", "cosim.cli", "run", str(path)], capture_output=True, text=True,

@@ -50,7 +50,8 @@ class StrippingAnalysis(Analysis):
         """What the frame alone does not carry: the stiffness-jump times and whether the run is a
         stripping operation (cutting on and the blade rotating at some time), from the structure."""
         structure, signals = self.structure, self.signals
-        jump_times = sorted({t for t, _ in structure.value_changes(signals["stiffness_scale"])}) \
+        # (a condition event's time is known only once it ran: nan here, left out)
+        jump_times = sorted({t for t, _ in structure.value_changes(signals["stiffness_scale"]) if t == t}) \
             if "stiffness_scale" in signals else []
         stripping = None  # success and efficiency mean something only for an operation that cuts and strips
         if "cutting" in signals:

@@ -1,0 +1,92 @@
+"""Conditions of condition-triggered events: ``when = "controller.phase >= 2 and cable.f < 30"``.
+
+A condition is a Python-syntax expression over the scenario's variables (``component.variable``),
+the time ``time`` [s], numbers, arithmetic (+ − * / and unary −), comparisons (< <= > >= == !=,
+chained), ``and`` / ``or`` / ``not`` and the functions ``abs``, ``min`` and ``max``; nothing else
+is accepted (no attribute access beyond the reference, no calls beyond those three, no names but
+``time``). :func:`parse` checks the text and lists its references; :meth:`Condition.bind` compiles
+it once into a function of the master's staging row (the recorded values), so that checking it at a
+macro-step boundary costs one call.
+"""
+
+from __future__ import annotations
+
+import ast
+from dataclasses import dataclass
+from typing import Callable
+
+FUNCTIONS = {"abs": abs, "min": min, "max": max}
+_ALLOWED = (ast.Expression, ast.BoolOp, ast.And, ast.Or, ast.UnaryOp, ast.Not, ast.USub, ast.UAdd, ast.BinOp,
+            ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Compare, ast.Lt, ast.LtE, ast.Gt, ast.GtE, ast.Eq, ast.NotEq,
+            ast.Constant, ast.Load)
+
+
+class ConditionError(ValueError):
+    """The text is not a condition this module accepts; the message says what is wrong."""
+
+
+@dataclass(frozen=True)
+class Condition:
+    text: str
+    references: tuple[str, ...]  # 'component.variable', in order of appearance, without repeats
+    tree: ast.Expression
+
+    def bind(self, column: dict[str, int], values) -> Callable[[float], bool]:
+        """The condition as a function of time, reading reference r from values[column[r]]."""
+
+        class Substitute(ast.NodeTransformer):
+            def visit_Attribute(self, node):
+                return ast.copy_location(ast.Subscript(
+                    value=ast.Name("_values", ast.Load()), slice=ast.Constant(column[_reference(node)]),
+                    ctx=ast.Load()), node)
+
+        tree = ast.fix_missing_locations(Substitute().visit(ast.parse(self.text, mode="eval")))
+        function_tree = ast.Expression(ast.Lambda(
+            args=ast.arguments(posonlyargs=[], args=[ast.arg("time")], kwonlyargs=[], kw_defaults=[], defaults=[]),
+            body=tree.body))
+        code = compile(ast.fix_missing_locations(function_tree), f"<when {self.text!r}>", "eval")
+        function = eval(code, {"__builtins__": {}, "_values": values, **FUNCTIONS})  # noqa: S307 - checked tree
+        return lambda time: bool(function(time))
+
+
+def _reference(node: ast.Attribute) -> str:
+    if isinstance(node.value, ast.Name) and isinstance(node.value.ctx, ast.Load):
+        return f"{node.value.id}.{node.attr}"
+    raise ConditionError(f"'{ast.unparse(node)}' is not a 'component.variable' reference")
+
+
+def parse(text) -> Condition:
+    """Check `text` and return its Condition; ConditionError says what is not accepted."""
+    if not isinstance(text, str) or not text.strip():
+        raise ConditionError(f"expected an expression such as \"controller.phase >= 2\", got {text!r}")
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise ConditionError(f"not an expression: {exc.msg} in {text!r}") from None
+    references: list[str] = []
+    # names that are part of a reference or a call are checked there
+    inner = {id(node.value) for node in ast.walk(tree) if isinstance(node, ast.Attribute)}
+    called = {id(node.func) for node in ast.walk(tree) if isinstance(node, ast.Call)}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute):
+            ref = _reference(node)
+            if ref not in references:
+                references.append(ref)
+        elif isinstance(node, ast.Name):
+            if id(node) in inner or id(node) in called:
+                continue
+            if node.id in FUNCTIONS:
+                raise ConditionError(f"{node.id} is a function: call it, in {text!r}")
+            if node.id != "time":
+                raise ConditionError(f"unknown name '{node.id}' in {text!r}: write variables as "
+                                     "'component.variable'; the only plain name is 'time'")
+        elif isinstance(node, ast.Call):
+            if not (isinstance(node.func, ast.Name) and node.func.id in FUNCTIONS) or node.keywords:
+                raise ConditionError(f"'{ast.unparse(node)}': the only functions are abs, min and max")
+        elif isinstance(node, ast.Constant):
+            if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
+                raise ConditionError(f"'{ast.unparse(node)}' is not a number")
+        elif not isinstance(node, _ALLOWED):
+            raise ConditionError(f"'{ast.unparse(node)}' is not allowed in a condition (comparisons, arithmetic, "
+                                 "and/or/not, abs/min/max over variables, numbers and time)")
+    return Condition(text.strip(), tuple(references), tree)

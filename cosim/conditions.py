@@ -1,4 +1,4 @@
-"""Conditions of condition-triggered events: ``when = "controller.phase >= 2 and cable.f < 30"``.
+"""Conditions of condition-triggered events: ``when = "mass.x < 0 and abs(spring.f) > 30"``.
 
 A condition is a Python-syntax expression over the scenario's variables (``component.variable``),
 the time ``time`` [s], numbers, arithmetic (+ − * / and unary −), comparisons (< <= > >= == !=,
@@ -58,7 +58,7 @@ def _reference(node: ast.Attribute) -> str:
 def parse(text) -> Condition:
     """Check `text` and return its Condition; ConditionError says what is not accepted."""
     if not isinstance(text, str) or not text.strip():
-        raise ConditionError(f"expected an expression such as \"controller.phase >= 2\", got {text!r}")
+        raise ConditionError(f"expected an expression such as \"mass.x < 0\", got {text!r}")
     try:
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:

@@ -434,7 +434,7 @@ class _Loader:
             check.require(ev, ("set", "value"), key, "an event")
             if ("time" in ev) == ("when" in ev):
                 raise check.error(key, "an event needs either 'time' (a scheduled event) or 'when' (a condition "
-                                  "over variables, e.g. when = \"controller.phase >= 2\"), not both", line_key=key)
+                                  "over variables, e.g. when = \"mass.x < 0\"), not both", line_key=key)
             comp, var = self.variable(components, ev["set"], f"{key}.set")
             spec, ref = comp.variables[var], f"{comp.name}.{var}"
             free_input = spec.causality == "input" and ref not in driven

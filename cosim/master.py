@@ -394,6 +394,15 @@ class Execution:
                 slope = (r_probe - r) / h
                 candidate = value - r / slope if slope != 0 else value + r  # no slope: a substitution
                 r_candidate = residual(candidate, plan, time)
+                if (r_candidate > 0) == (r > 0) and abs(r_candidate) > 0.5 * abs(r) and slope != 0:
+                    # the probe's slope came from across a kink (the contact law's, within h): Newton
+                    # crawls; a substitution t <- G(t) is the step of the local slope G' ~ 0
+                    substituted = value + r
+                    r_substituted = residual(substituted, plan, time)
+                    if (r_substituted > 0) != (r > 0) or abs(r_substituted) < abs(r_candidate):
+                        candidate, r_candidate = substituted, r_substituted
+                    else:
+                        residual(candidate, plan, time)  # the members back at the Newton candidate
                 if (r_candidate > 0) == (r > 0):
                     value, r = candidate, r_candidate
                     continue

@@ -32,11 +32,7 @@ def scenario_text(scenario: str, block: str) -> str:
     text = (SCENARIOS / f"{scenario}.toml").read_text()
     assert 'block = "rls_impedance"' in text
     text = text.replace('block = "rls_impedance"', f'block = "{block}"')
-    # the impedance-only options (estimate_surface) do not exist on the baselines; keep the depth stop
-    text, count = re.subn(r"parameters = \{ estimate_surface[^\n]*",
-                          "parameters = { insulation_thickness_measured = 3.3e-3 }", text)
-    assert count == (1 if scenario == "full_operation" else 0)
-    return text
+    return text  # the scenarios' controller parameters (the depth stop, detect_conductor) are common to all
 
 
 _CACHE = {}

@@ -20,6 +20,7 @@ from conftest import on_linear_spring
 from cosim.blocks import BLOCKS
 from cosim.wirestripper import baselines
 from cosim.wirestripper.controllers import FORCE_CONTROL, ImpedanceController
+from cosim.wirestripper.identification import ELASTIC, YIELD, EnvironmentIdentifier, ScalarRLS
 
 DT = 1e-3
 F_REF = 20.0
@@ -265,26 +266,79 @@ def test_bspline_wavelet_adaptive_law():
 # ---- the impedance controllers ---------------------------------------------------------------------
 
 
-def test_rls_with_unit_forgetting_is_least_squares():
-    """With λ = 1 and a vast P0, recursive least squares is the least-squares fit of all samples:
-    k for f = k (x − x_e) with x_e known, and (k, c) of f = k x + c with the surface estimated."""
+@pytest.mark.parametrize("lam", [1.0, 0.97])
+def test_scalar_rls_is_weighted_least_squares(lam):
+    """With a vast P0, recursive least squares with forgetting λ is the least-squares fit of all
+    samples weighted λ^(n−i) (numpy's lstsq on the weighted rows)."""
     rng = np.random.default_rng(5)
-    x = 1.0e-3 + np.sort(rng.uniform(20e-6, 400e-6, 60))
-    f = 6.2e4 * (x - 1.0e-3) + rng.normal(0.0, 0.3, len(x))
-    for estimate_surface in (0.0, 1.0):
-        block = BLOCKS["rls_impedance"]("c")
-        block.bind(["f", "x", "f_ref"], ["u"], np.zeros(1), [], np.zeros(0))
-        block.initialize(0.0, 1.0, {"forgetting": 1.0, "forgetting_max": 1.0, "change_factor": 1e12,
-                                    "estimate_surface": estimate_surface, "p_initial": 1e14})
-        for xi, fi in zip(x, f):
-            block._rls_update(float(xi), float(fi))
-        if estimate_surface:
-            (k, c), *_ = np.linalg.lstsq(np.column_stack([x, np.ones_like(x)]), f, rcond=None)
-            assert block.k_hat == pytest.approx(k, rel=1e-6)
-            assert block.x_e == pytest.approx(-c / k, abs=1e-9)
-        else:
-            k = float(np.sum((x - 1e-3) * f) / np.sum((x - 1e-3) ** 2))
-            assert block.k_hat == pytest.approx(k, rel=1e-6)
+    phi = rng.uniform(0.5e-6, 8e-6, 60)  # blade advances [m]
+    y = 6.2e5 * phi + rng.normal(0.0, 0.3, len(phi))  # force increments [N]
+    estimate = ScalarRLS(0.0, 1e18)
+    for p, yi in zip(phi, y):
+        estimate.update(float(yi), float(p), lam)
+    weights = np.sqrt(lam ** np.arange(len(phi))[::-1])
+    (k,), *_ = np.linalg.lstsq((weights * phi)[:, None], weights * y, rcond=None)
+    assert estimate.theta == pytest.approx(k, rel=1e-6)
+
+
+def jenkin_environment(positions, k=8e5, rest=1.0e-3, threshold=20.0):
+    """The spring-with-threshold environment written out: f = k (x − x_e) ≥ 0, and where that exceeds
+    the threshold the rest position moves to x − threshold/k (never back). Returns forces, rests."""
+    forces, rests = [], []
+    for x in positions:
+        f = k * (x - rest)
+        if f > threshold:
+            rest, f = x - threshold / k, threshold
+        forces.append(max(f, 0.0))
+        rests.append(rest)
+    return np.array(forces), np.array(rests)
+
+
+def test_the_identifier_finds_stiffness_rest_position_and_threshold_of_a_cutting_environment():
+    """Load elastically, cut 0.5 mm at the threshold, unload 10 um and reload: the identifier keeps
+    k̂ at the spring's stiffness through the cut (a pure-spring regressor would drag it to zero),
+    identifies the threshold, moves x̂_e with the groove, and classifies the periods."""
+    k, threshold = 8e5, 20.0
+    path = np.concatenate([1.0e-3 + np.linspace(2e-6, 24e-6, 12),  # elastic loading to 19.2 N
+                           1.024e-3 + np.linspace(4e-6, 500e-6, 125),  # the cut
+                           1.524e-3 - np.linspace(1e-6, 10e-6, 10),  # unloading
+                           1.514e-3 + np.linspace(1e-6, 9e-6, 9)])  # reloading, below the threshold
+    forces, rests = jenkin_environment(path, k, 1.0e-3, threshold)
+    identifier = EnvironmentIdentifier(7.7e5, 1.0e-3)
+    regimes = [identifier.update(float(x), float(f), 0.05) for x, f in zip(path, forces)]
+    # within 0.5 %: the one period straddling the onset of the cut moves k̂ by its clipped 3 sigma share
+    assert identifier.stiffness == pytest.approx(k, rel=5e-3)
+    assert identifier.f_yield == pytest.approx(threshold, rel=1e-3)  # (the straddling period again)
+    assert identifier.rest_position == pytest.approx(rests[-1], abs=0.098e-6)  # within one encoder count
+    assert identifier.rest_position > 1.0e-3 + 498e-6  # it moved with the cut
+    # the first period far below the spring waits (0), the next ones confirm the cut
+    assert regimes[:12] == [ELASTIC] * 12 and regimes[13] == 0
+    assert regimes[14:137] == [YIELD] * 123 and set(regimes[137:]) == {ELASTIC}
+    assert identifier.yield_updates == 123
+
+
+def test_forgetting_follows_the_error_variance():
+    """λ = 1 − r/N0 with r the running mean of e²/σ²: at the noise (r ≈ 1) λ stays near 0.999 under
+    0.5 N of noise; a tenfold stiffness jump drops it to its floor within a few updates."""
+    rng = np.random.default_rng(3)
+    sigma = 0.5 / math.sqrt(5)  # the noise of a 5-sample mean of 0.5 N samples
+    identifier = EnvironmentIdentifier(8e5, 1.0e-3)
+    x = 1.0e-3 + 25e-6 + 2e-6 * np.sin(np.arange(2000) * 0.3)  # a blade dithering about 20 N
+    lams = []
+    for xi in x:
+        identifier.update(float(xi), 8e5 * (xi - 1.0e-3) + float(rng.normal(0.0, sigma)), sigma)
+        lams.append(identifier.lam)
+    assert np.min(lams[100:]) >= 0.99 and np.mean(lams[100:]) > 0.998
+    assert identifier.lam == pytest.approx(min(max(1 - identifier.normalised_error / 1000, 0.9), 0.9995), rel=1e-12)
+    after = []
+    for xi in x[:200]:
+        identifier.update(float(xi), 8e6 * (xi - 1.0e-3) + float(rng.normal(0.0, sigma)), sigma)
+        after.append(identifier.lam)
+    # at once to the floor, still low after 0.5 s (100 periods of 5 ms, a third of them with the 0.5 um
+    # of travel an increment needs); the new stiffness and the memory back within 1 s
+    assert max(after[:3]) == identifier.forgetting_min
+    assert after[99] < 0.995 and identifier.stiffness == pytest.approx(8e6, rel=0.03)
+    assert min(after[150:]) > 0.99
 
 
 def test_impedance_filter_is_implicit_euler_of_its_equation():
@@ -324,14 +378,14 @@ def test_first_contact_locates_the_surface(block):
     deflection), within one sample's travel."""
     scenario = on_linear_spring(Path("scenarios/constant_force_stiffness_jump.toml").read_text())
     result = cosim.run(scenario, {"components.controller.block": block, "simulation.stop": 1.0,
+                                  "controller.k_env_initial": 5e4,  # the spring's: the premise of the law
                                   "record.variables": ["controller.*", "gear.x", "gear.x_encoder", "cable.*"]},
                        write_files=False)
     frame = result.frame
     phase = frame["controller.phase"].to_numpy()
     first = int(np.argmax(phase == FORCE_CONTROL))
     row = frame.iloc[first]
-    k0 = BLOCKS[block].declared_variables()
-    k0 = next(v.start for v in k0 if v.name == "k_env_initial")
+    k0 = 5e4
     assert row["controller.surface_at_contact"] == pytest.approx(row["controller.x"] - row["controller.f_measured"] / k0,
                                                                  rel=1e-15)
     assert np.isnan(frame["controller.surface_at_contact"].iloc[first - 1])
@@ -340,15 +394,12 @@ def test_first_contact_locates_the_surface(block):
     encoder_lead = row["gear.x_encoder"] - row["gear.x"]
     assert 20e-6 < encoder_lead < 30e-6  # the nut's 50 um play, taken up on its front flank, and the chain
     assert abs(row["controller.surface_at_contact"] - (surface + encoder_lead)) < 1e-6
-    if block == "rls_impedance":  # with estimate_surface the identified x_e starts there as well
-        estimated = cosim.run(scenario, {"controller.estimate_surface": 1.0, "simulation.stop": 1.0},
-                              write_files=False).frame.iloc[first]
-        assert estimated["controller.surface_estimate"] == pytest.approx(
-            estimated["controller.x"] - estimated["controller.f_measured"] / k0, rel=1e-12)
+    if block == "rls_impedance":  # the identified rest position starts there as well
+        assert row["controller.surface_estimate"] == pytest.approx(row["controller.surface_at_contact"], rel=1e-15)
 
 
 def test_general_impedance_ignores_identification_switches():
-    driven = Driven("general_impedance", identify=1.0, estimate_surface=1.0, schedule_gains=1.0)
+    driven = Driven("general_impedance", identify=1.0, schedule_gains=1.0)
     for f in FORCES:
         driven.sample(f, 1.0e-3 + f / 5e4)
     assert driven.value("k_env_estimate") == driven.value("k_env_initial")
@@ -369,27 +420,37 @@ def test_sensor_model_adds_the_seeded_noise_then_quantizes():
     assert measured == pytest.approx(expected.tolist(), abs=1e-12)
 
 
-def test_identification_stops_when_the_mean_force_meets_the_reference():
-    """Paper §3.3: RLS pauses once the sample-period mean force is within stop_tolerance of f_r, and
-    resumes when the error exceeds restart_tolerance."""
-    driven = Driven("rls_impedance")
-    for f in (0.0, 5.0, 12.0):  # contact, identifying while the force rises
-        driven.sample(f, 1.0e-3 + f / 5e4)
+def spring_samples(driven, forces, k=8e5, rest=1.0e-3):
+    """Drive the controller with the forces of a spring: the blade where the spring carries them."""
+    for f in forces:
+        driven.sample(f, rest + f / k)
+
+
+def test_the_stop_rule_fires_when_the_mean_force_meets_the_reference_and_resumes_on_a_change():
+    """Paper §3.3: identification stops once the mean force over stop_window is within
+    stop_tolerance·f_r of f_r while the model explains the data (r ≤ stop_convergence); it resumes
+    when the mean over restart_window leaves f_r by restart_tolerance·f_r."""
+    driven = Driven("rls_impedance", identification_period=DT, stop_window=10 * DT, restart_window=5 * DT)
+    spring_samples(driven, [0.0] + list(np.linspace(3.0, 19.0, 17)))  # contact, the force rising
+    # (within 0.5 %: the 7.7e5 N/m prior weighs like a sample)
+    assert driven.value("identifying") == 1.0 and driven.value("k_env_estimate") == pytest.approx(8e5, rel=5e-3)
+    spring_samples(driven, [F_REF + 0.5, F_REF - 0.5] * 5)  # a mean at f_r, but a window that began off it
+    spring_samples(driven, [F_REF + 0.015, F_REF - 0.005] * 5)  # the mean within 0.001 f_r = 0.02 N
+    assert driven.value("identifying") == 0.0
+    estimate = driven.value("k_env_estimate")
+    spring_samples(driven, [F_REF * 1.04] * 5)  # 4 % off: within the restart tolerance (5 %)
+    assert driven.value("identifying") == 0.0 and driven.value("k_env_estimate") == estimate
+    spring_samples(driven, [F_REF * 1.06] * 5)
     assert driven.value("identifying") == 1.0
-    driven.sample(F_REF, 1.0e-3 + F_REF / 5e4)  # the mean since the last update meets f_r exactly
-    assert driven.value("identifying") == 0.0
-    driven.sample(F_REF + 0.4, 1.0e-3 + F_REF / 5e4)  # within the restart tolerance (0.5 N): still paused
-    assert driven.value("identifying") == 0.0
-    driven.sample(F_REF + 0.6, 1.0e-3 + F_REF / 5e4)
-    assert driven.value("identifying") == 1.0 and driven.value("forgetting_factor") == driven.value("forgetting")
 
 
-def test_the_stop_rule_mean_counts_every_sample_since_the_last_update():
-    """Contact at exactly f_r: the mean of the one sample is f_r, so identification pauses at once."""
-    driven = Driven("rls_impedance")
-    driven.sample(0.0, 1.0e-3)
-    driven.sample(F_REF, 1.0e-3 + F_REF / 5e4)
-    assert driven.value("identifying") == 0.0 and driven.value("k_env_estimate") == driven.value("k_env_initial")
+def test_the_stop_rule_waits_for_the_model_to_explain_the_data():
+    """A mean force at f_r is not enough while the prediction errors are far above the noise."""
+    driven = Driven("rls_impedance", identification_period=DT, stop_window=10 * DT)
+    spring_samples(driven, [0.0] + list(np.linspace(3.0, 19.0, 17)))
+    for f in [F_REF] * 10:  # at f_r, but the blade 20 um off where the identified spring puts it
+        driven.sample(f, 1.0e-3 + f / 8e5 + 20e-6)
+    assert driven.value("normalised_error") > 3.0 and driven.value("identifying") == 1.0
 
 
 def test_pid_with_an_unfiltered_rate():
@@ -400,19 +461,18 @@ def test_pid_with_an_unfiltered_rate():
     assert voltages == pytest.approx(expected, rel=1e-12, abs=1e-12)
 
 
-def test_rls_with_a_moving_surface_waits_for_excitation():
-    """With estimate_surface the identification updates only once the blade has moved rls_min_step
-    since the last update: a blade at rest carries no information about the slope."""
-    driven = Driven("rls_impedance", estimate_surface=1.0)
-    driven.sample(0.0, 1.0e-3)
-    x = 1.0e-3 + 5.0 / 5e4
-    driven.sample(5.0, x)  # contact: the first update
-    estimate = driven.value("k_env_estimate")
-    for f in (6.0, 7.0, 8.0):  # the force changes, the blade does not move: no update
-        driven.sample(f, x + 1e-6)
-        assert driven.value("k_env_estimate") == estimate
-    driven.sample(9.0, x + 3e-6)  # moved more than 2 um: an update
-    assert driven.value("k_env_estimate") != estimate
+def test_the_stiffness_updates_only_with_excitation():
+    """A blade at rest carries no information about the slope: k̂ changes only once the blade moved
+    min_step between periods, whatever the force does meanwhile."""
+    identifier = EnvironmentIdentifier(8e5, 1.0e-3)
+    x = 1.0e-3 + 10e-6
+    identifier.update(x, 8.0, 0.05)
+    for f in (8.5, 9.0, 9.5):  # the force changes, the blade moves 0.4 um at most: no update
+        x += 0.1e-6
+        identifier.update(x, f, 0.05)
+        assert identifier.stiffness == 8e5
+    identifier.update(x + 0.6e-6, 10.0, 0.05)
+    assert identifier.stiffness != 8e5
 
 
 def test_the_impedance_filter_holds_while_the_voltage_saturates_its_way():
@@ -432,13 +492,14 @@ def test_the_impedance_filter_holds_while_the_voltage_saturates_its_way():
 
 
 def test_rls_ignores_a_force_at_its_threshold():
-    """RLS updates only while f exceeds rls_min_force: a quantized force of exactly the threshold
-    (2.0 N with a 0.1 N resolution) leaves the estimate alone."""
-    driven = Driven("rls_impedance", quantization=0.1)
+    """RLS updates only while the period-mean force exceeds rls_min_force: a quantized force of
+    exactly the threshold (2.0 N with a 0.1 N resolution) leaves the estimate alone."""
+    driven = Driven("rls_impedance", quantization=0.1, identification_period=DT)
     driven.sample(0.0, 1.0e-3)
-    driven.sample(1.0, 1.0e-3 + 1.0 / 5e4)  # contact below the threshold: no update
+    driven.sample(1.0, 1.0e-3 + 1.0 / 8e5)  # contact below the threshold: no update
     estimate = driven.value("k_env_estimate")
-    driven.sample(2.0, 1.0e-3 + 3.0 / 5e4)  # at the threshold, far enough in: still none
+    driven.sample(2.0, 1.0e-3 + 2.0 / 8e5)  # at the threshold: still none
     assert driven.value("f_measured") == 2.0 and driven.value("k_env_estimate") == estimate
-    driven.sample(2.1, 1.0e-3 + 3.0 / 5e4)  # above it: an update
+    driven.sample(2.1, 1.0e-3 + 2.1 / 8e5)  # above it: an update of the rest position
+    driven.sample(3.0, 1.0e-3 + 3.0 / 8e5)  # and, the blade having moved, of the stiffness
     assert driven.value("k_env_estimate") != estimate

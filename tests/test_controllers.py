@@ -31,11 +31,15 @@ def jump_runs():
     """The constant-force scenario with its tenfold stiffness step, on the linear spring."""
     # without the nut's play, a nonlinearity the laws do not model (it shifts the surface the encoder
     # locates at first contact by up to half the play: test_control_laws.py); the axial chain stays
+    # the general impedance's fixed k̂_env is the spring's 5e4 N/m (the formula's premise: no error before
+    # the step); the RLS starts from a prior twice too stiff (one fifteen times too stiff, the cable's
+    # default, makes the spring's loading look like a yielding dent: test_control_laws.py)
+    priors = {"rls_impedance": {"controller.k_env_initial": 1e5}, "general_impedance": {"controller.k_env_initial": 5e4}}
     return {block: cosim.run(on_linear_spring(with_block(JUMP, block)),
-                             {"gear.nut_play": 0.0,
+                             {"gear.nut_play": 0.0, **prior,
                               "record.variables": ["cable.*", "controller.*", "gear.x", "gear.axial_stiffness", "reference.*"]},
                              write_files=False)
-            for block in ("rls_impedance", "general_impedance")}
+            for block, prior in priors.items()}
 
 
 def steady(frame, column, t0=3.5, t1=4.0):
@@ -67,7 +71,7 @@ def test_rls_estimate_converges_to_the_stiffness_the_encoder_sees(jump_runs):
 def test_general_impedance_keeps_the_steady_error_of_the_formula(jump_runs):
     """(f − f_r)/f_r = k/(k + k_env) · (k_env/k̂_env − 1), DESIGN.md."""
     frame = jump_runs["general_impedance"].frame
-    f_ref, k, k_hat = 20.0, 1e4, 5e4  # f_r of the scenario; k_impedance and k_env_initial defaults
+    f_ref, k, k_hat = 20.0, 1e4, 5e4  # f_r of the scenario; k_impedance's default, k_env_initial as set
     k_env = seen_stiffness(frame, 3.5, 4.0)  # the environment as the encoder-side law sees it
     predicted = k / (k + k_env) * (k_env / k_hat - 1)
     measured = (steady(frame, "cable.f") - f_ref) / f_ref

@@ -305,6 +305,33 @@ variables = ["gear.x", "gear.v", "gear.phi", "gear.nut_force", "gear.transmissio
 OSCILLATOR = ROOT / "tests" / "models" / "oscillator.toml"
 
 
+def test_the_scalar_loop_solver_does_not_crawl_at_a_kink_next_to_the_solution():
+    """A contact barely touching: the loop's map G is flat at the fixed point (the force hardly changes
+    with itself) but kinks steeply within the Jacobian's probe step. Newton with the probe's slope
+    moves by 1e-16 per iteration and gives up; the solver must take the substitution step the local
+    slope calls for, and converge (measured on the full operation, 3.1 mm insulation, seed 2)."""
+    from types import SimpleNamespace
+
+    from cosim.master import LOOP_ATOL, LOOP_RTOL, Execution
+
+    fixed_point = 0.029863925817584
+    kink = fixed_point + 1e-9  # inside the forward-difference probe (1e-7 relative ~ 3e-9)
+    calls = []
+
+    def residual(value, plan, time):
+        calls.append(value)
+        g = fixed_point if value <= kink else fixed_point - 8.3e3 * (value - kink)
+        return g - value
+
+    solver = SimpleNamespace(_loop_residual=residual)
+    solver._loop_failed = lambda plan, time, r, reason="": pytest.fail(f"did not converge: residual {r}")
+    plan = SimpleNamespace(guess=np.array([fixed_point + 4.7e-12]))
+    Execution._solve_scalar_loop(solver, plan, 2.001)
+    solution, evaluations = calls[-1], len(calls)  # the members are left evaluated at the solution
+    assert abs(residual(solution, plan, 0.0)) <= LOOP_RTOL * fixed_point + LOOP_ATOL
+    assert evaluations < 12
+
+
 def mean_of_lagrange_extrapolation(order: int, m: int) -> list[float]:
     """Weights of y_k, y_k-1, ... in the mean over [0, m] (in macro steps) of the polynomial through
     the last order + 1 values: each Lagrange basis polynomial fitted and integrated by numpy."""

@@ -418,7 +418,7 @@ def test_a_quoted_override_path_sets_one_parameter_and_a_table_replaces_them(tmp
                                    "parameters": {"cable.insulation_thickness": {"values": [3.0e-3]}},
                                    "overrides": {"components.controller.parameters.detect_conductor": 0.0}})
     start = structure_of(full, spec.runs()[0].overrides).components["controller"].start_values
-    assert start == {"estimate_surface": 1.0, "detect_conductor": 0.0, "insulation_thickness_measured": 3.3e-3}
+    assert start == {"detect_conductor": 0.0, "insulation_thickness_measured": 3.3e-3}
     spec = sweep_module.load_spec({"scenario": str(full), "design": {"kind": "list"},
                                    "parameters": {"cable.insulation_thickness": {"values": [3.0e-3]}},
                                    "overrides": {"components": {"controller": {"parameters": {"detect_conductor": 0.0}}}}})

@@ -27,6 +27,7 @@ import math
 import numpy as np
 
 from ..blocks import PythonBlock, clamp, input_, local, output, parameter, register_block
+from .identification import EnvironmentIdentifier
 
 APPROACH, FORCE_CONTROL, HOLD, RETRACT = 0.0, 1.0, 2.0, 3.0
 
@@ -117,8 +118,10 @@ class ForceController(PythonBlock):
                   variability="tunable"),
         parameter("retract_position", 0.0, "m", "where the blade returns to"),
         parameter("detect_conductor", 0.0, "1", "1: hold the radial feed when the conductor is detected"),
-        parameter("k_env_initial", 5e4, "N/m", "initial (general impedance: fixed) environment stiffness k̂_env; "
-                  "also locates the surface at first contact", min=0.0),
+        parameter("k_env_initial", 7.7e5, "N/m", "initial (general impedance: fixed) environment stiffness k̂_env, "
+                  "and the one that locates the surface at first contact: the nominal cable's uncut insulation under "
+                  "the tip (CablePlant.k_insulation 8.8e5 N/m) in series with the drive's axial chain "
+                  "(GearTrain.axial_stiffness 6.0e6 N/m), what the encoder sees at first contact", min=0.0),
         parameter("insulation_thickness_measured", 0.0, "m", "insulation thickness from the stripper's diameter "
                   "measurement ((outer − conductor diameter)/2); 0 = unknown, no depth stop", min=0.0),
         parameter("stop_margin", 25e-6, "m", "the feed holds this far short of the measured thickness: half "
@@ -219,17 +222,22 @@ class ImpedanceController(ForceController):
     """Impedance (admittance) control over the stiff position servo, paper Eq. 2-3, 10 and DESIGN.md:
 
         m ë_f + b ė_f + k e_f = f_r − f   (e_f = x_f, the position correction)
-        x_r = f_r / k̂_env + x_e            (paper Eq. 10)
+        x_r = f_r / k̂_env + x̂_e            (paper Eq. 10)
         x_d = x_r + x_f,  u = PID(x_d − x)
 
-    With ``identify`` = 1 the environment model f = k_env (x − x_e) is identified online by RLS with
-    forgetting factor (paper Eq. 4–8, 13): the scalar regressor x − x_e with x_e known, or — with
-    ``estimate_surface`` = 1, needed once cutting moves the surface — the regressor [x, 1] so that x_e
-    is identified together with k_env. The forgetting factor moves toward 1 while the prediction error
-    is below its running mean; identification pauses when the sample-period mean force is within
-    ``stop_tolerance`` of f_r and resumes when the error exceeds ``restart_tolerance``. The impedance
-    gains are scheduled on k̂_env (m, b, k scaled by k̂/k_nominal), which keeps the closed-loop poles
-    where they are on the insulation also on conductor-like stiffness.
+    With ``identify`` = 1 the environment is identified online (:mod:`cosim.wirestripper.identification`):
+    a spring k_env in series with a threshold element, so that k̂_env, the rest position x̂_e (the
+    surface, then the groove bottom the cut leaves) and the cutting threshold f̂_yield come from RLS
+    over period means of x and f, with forgetting driven by the prediction error's variance. Eq. 10
+    uses the identified x̂_e: while the cut runs x_r − x = (f_r − f̂_yield)/k̂_env, the lead a
+    reference above the cut force asks for. The paper's stop rule (§3.3): identification pauses once
+    the mean force over ``stop_window`` is within ``stop_tolerance`` of f_r (a fraction of it: the
+    paper's 0.001) and the model explains the data to the noise; it resumes when the mean over
+    ``restart_window`` leaves f_r by ``restart_tolerance``. The impedance gains are scheduled on
+    k̂_env (m, b, k scaled by k̂/k_env_initial), which keeps the closed-loop poles where they are on
+    the insulation also on conductor-like stiffness. With ``detect_conductor`` the feed holds once the
+    force exceeds the identified cutting threshold by ``detect_margin`` (a material that cuts at
+    f̂_yield cannot carry more: the blade is on the strands).
     With ``identify`` = 0 (the general impedance controller) k̂_env and x_e stay fixed and the steady
     force error is f − f_r = f_r k/(k + k_env)(k_env/k̂_env − 1) (DESIGN.md).
     """
@@ -238,40 +246,55 @@ class ImpedanceController(ForceController):
         parameter("m_impedance", 20.0, "kg", "impedance mass m (DESIGN.md prototype)", min=0.0),
         parameter("b_impedance", 1.25e4, "N.s/m", "impedance damping b (DESIGN.md prototype)", min=0.0),
         parameter("k_impedance", 1e4, "N/m", "impedance stiffness k (DESIGN.md prototype)", min=0.0),
-        parameter("surface_position", 1e-3, "m", "environment rest position x_e (insulation surface)"),
-        parameter("identify", 1.0, "1", "1: identify k_env online by RLS; 0: general impedance (fixed)"),
-        parameter("estimate_surface", 0.0, "1", "1: identify x_e with k_env (regressor [x, 1])"),
+        parameter("surface_position", 1e-3, "m", "general impedance: the fixed environment rest position x_e"),
+        parameter("identify", 1.0, "1", "1: identify the environment online by RLS; 0: general impedance (fixed)"),
         parameter("schedule_gains", 1.0, "1", "1: scale m, b, k with k̂_env / k_env_initial"),
-        parameter("forgetting", 0.95, "1", "RLS forgetting factor λ at (re)start (DESIGN.md prototype)",
-                  min=0.0, max=1.0),
-        parameter("forgetting_rate", 0.05, "1", "share of (1 − λ) by which λ moves toward 1 per sample "
-                  "while the prediction error is below its running mean", min=0.0, max=1.0),
-        parameter("forgetting_max", 0.999, "1", "upper bound of the adaptive forgetting factor (a memory of "
-                  "~1000 samples)", min=0.0, max=1.0),
-        parameter("p_initial", 1e12, "1", "initial RLS covariance P0 (DESIGN.md prototype)", min=0.0),
-        parameter("change_factor", 5.0, "1", "a prediction error this many times its running mean is a change "
-                  "of the environment: the covariance is reset to P0", min=1.0),
-        parameter("rls_min_force", 2.0, "N", "RLS updates only while f exceeds this", min=0.0),
-        parameter("rls_min_deflection", 20e-6, "m", "... and x − x_e exceeds this (DESIGN.md prototype)"),
-        parameter("stop_tolerance", 1e-3, "N", "identification stops when the sample mean force is this close "
-                  "to f_r (paper §3.3)", min=0.0),
-        parameter("restart_tolerance", 0.5, "N", "identification resumes when |f − f_r| exceeds this", min=0.0),
-        parameter("rls_min_step", 2e-6, "m", "with estimate_surface: update only after the blade moved this far "
-                  "since the last update (excitation; a cut advancing at constant force carries none)", min=0.0),
+        parameter("bumpless", 1.0, "1", "1: a change of the estimates shifts x_f by the opposite of the step it makes "
+                  "in x_r, so that the command stays continuous and the impedance filter carries the step over"),
+        parameter("identification_period", 5e-3, "s", "RLS updates on the means of x and f over this period "
+                  "(the paper's sampling-period average)", min=0.0),
+        parameter("p_initial", 1e12, "(N/m)2", "initial RLS covariance of k̂_env (DESIGN.md prototype)", min=0.0),
+        parameter("p_rest_initial", 1e6, "1", "initial covariance of the rest position x̂_e, in samples⁻¹ (≫ 1: no prior)", min=0.0),
+        parameter("p_yield_initial", 1e4, "N2", "initial covariance of the threshold f̂_yield", min=0.0),
+        parameter("memory", 1000.0, "1", "N0 of the variance-driven forgetting: λ = 1 − r/N0 while the error "
+                  "is at the noise (r ≈ 1)", min=1.0),
+        parameter("forgetting_min", 0.9, "1", "lower bound of λ (fast forgetting after a change)", min=0.0, max=1.0),
+        parameter("forgetting_max", 0.9995, "1", "upper bound of λ", min=0.0, max=1.0),
+        parameter("change_threshold", 10.0, "1", "an error this many noise standard deviations reopens the "
+                  "covariance", min=1.0),
+        parameter("identification_noise", 0.0, "N", "standard deviation of one force sample the identification "
+                  "assumes; 0: the sensor's (sensor_noise, quantization/sqrt(12)), at least 0.01 N", min=0.0),
+        parameter("encoder_resolution", 0.098e-6, "m", "blade travel per encoder count (GearTrain.encoder_resolution): "
+                  "its quantization, k̂ q/sqrt(12), is noise on the elastic model's force", min=0.0),
+        parameter("yield_ratio", 0.3, "1", "a period in which the blade advanced but the force rose by less than "
+                  "this share of k̂ Δx is a yield (cut or dent) sample", min=0.0, max=1.0),
+        parameter("rls_min_step", 0.5e-6, "m", "... when it advanced at least this (5 encoder counts)", min=0.0),
+        parameter("rls_min_force", 2.0, "N", "RLS updates only while the period-mean force exceeds this", min=0.0),
+        parameter("stop_tolerance", 1e-3, "1", "the stop rule: |mean f − f_r| within this fraction of f_r "
+                  "(paper §3.3: 0.001)", min=0.0),
+        parameter("stop_window", 0.1, "s", "... the mean taken over this window", min=0.0),
+        parameter("stop_convergence", 3.0, "1", "... and the normalised prediction error r below this", min=0.0),
+        parameter("restart_tolerance", 0.05, "1", "identification resumes when the mean force over restart_window "
+                  "leaves f_r by this fraction of it", min=0.0),
+        parameter("restart_window", 0.02, "s", "window of the restart test", min=0.0),
         parameter("k_env_min", 1e4, "N/m", "lower bound of the k̂_env the impedance uses (DESIGN.md insulation range)",
                   min=0.0),
         parameter("k_env_max", 2e7, "N/m", "upper bound of the k̂_env the impedance uses (above the conductor range)",
                   min=0.0),
-        parameter("conductor_stiffness", 1e6, "N/m", "k̂_env above this means the blade is on the conductor",
-                  min=0.0),
-        parameter("detect_updates", 2.0, "1", "... on this many consecutive RLS updates", min=1.0),
+        parameter("detect_margin", 0.5, "1", "conductor: the force exceeds the identified cutting threshold by this "
+                  "fraction of it ...", min=0.0),
+        parameter("detect_samples", 3.0, "1", "... on this many consecutive samples ...", min=1.0),
+        parameter("detect_after", 3.0, "1", "... once the environment has yielded on this many updates", min=1.0),
         parameter("hold_backoff", 10e-6, "m", "on conductor detection the feed holds this far behind x", min=0.0),
         local("k_env_estimate", "N/m", "identified environment stiffness k̂_env"),
-        local("surface_estimate", "m", "identified environment rest position x̂_e"),
-        local("x_r", "m", "reference position f_r/k̂_env + x_e (paper Eq. 10)"),
+        local("surface_estimate", "m", "identified environment rest position x̂_e (surface, then groove bottom)"),
+        local("yield_force_estimate", "N", "identified threshold f̂_yield (the cut force); nan until seen"),
+        local("x_r", "m", "reference position f_r/k̂_env + x̂_e (paper Eq. 10)"),
         local("x_f", "m", "impedance-filter position correction"),
         local("forgetting_factor", "1", "current RLS forgetting factor λ"),
-        local("identifying", "1", "1 while RLS updates"),
+        local("normalised_error", "1", "running mean of the squared prediction error over the noise variance"),
+        local("identifying", "1", "1 while RLS updates (0 once the stop rule fired)"),
+        local("regime", "1", "the last update: 1 elastic, 2 yield (cut or dent)"),
     ]
 
     def start(self, time):
@@ -281,116 +304,115 @@ class ImpedanceController(ForceController):
         self.x_e = v[self.i_surface_position]
         self.x_f = 0.0
         self.v_f = 0.0
-        self.lam = v[self.i_forgetting]
-        self.error_mean = None
         self.identifying = v[self.i_identify] >= 0.5
-        self.force_sum, self.force_count = 0.0, 0
-        self.k_raw = self.k_hat
-        self.x_last_update = -math.inf
-        self.above_conductor = 0  # consecutive RLS updates above conductor_stiffness
-        # RLS state: scalar (k) or two parameters (k, c) with f = k x + c, x in mm for conditioning
-        self.theta = np.array([self.k_hat * 1e-3, -self.k_hat * self.x_e])  # [N/mm, N]
-        self._reset_covariance()  # P0, scaled to the mm regressor for the two-parameter model
+        self.identifier = None  # created at first contact
+        self._x_r = None
+        self._window = [0.0, 0.0, 0]  # sums of x and f, and their count, over the identification period
+        self._window_start = time
+        self._stop = [0.0, 0, time]  # the stop rule's sum of f − f_r, count and window start
+        self._restart = [0.0, 0, time]
+        self._above = 0  # consecutive samples above the identified threshold (conductor)
+        sample = v[self.i_sensor_noise] ** 2 + v[self.i_quantization] ** 2 / 12.0
+        self._sample_noise = max(v[self.i_identification_noise] or math.sqrt(sample), 0.01)
         self._publish_estimates()
 
     def _publish_estimates(self):
         v = self.values
+        identifier = self.identifier
         v[self.i_k_env_estimate] = self.k_hat
         v[self.i_surface_estimate] = self.x_e
-        v[self.i_forgetting_factor] = self.lam
+        v[self.i_yield_force_estimate] = identifier.f_yield if identifier is not None else math.nan
+        v[self.i_forgetting_factor] = identifier.lam if identifier is not None else v[self.i_forgetting_max]
+        v[self.i_normalised_error] = identifier.normalised_error if identifier is not None else math.nan
+        v[self.i_regime] = identifier.regime if identifier is not None else 0.0
         v[self.i_identifying] = 1.0 if self.identifying else 0.0
 
     def on_contact(self, time, force):
         v = self.values
-        if v[self.i_estimate_surface] >= 0.5:
-            # the surface is where first contact happened (less what the contact force compressed)
+        if v[self.i_identify] >= 0.5:
+            # the surface is where first contact happened, less what the contact force compressed
             self.x_e = v[self.i_x] - force / self.k_hat
-            self.theta[:] = (self.k_hat * 1e-3, -self.k_hat * self.x_e)
+            self.identifier = EnvironmentIdentifier(
+                self.k_hat, self.x_e, p_stiffness=v[self.i_p_initial], p_rest=v[self.i_p_rest_initial],
+                p_yield=v[self.i_p_yield_initial],
+                memory=v[self.i_memory], forgetting_min=v[self.i_forgetting_min],
+                forgetting_max=v[self.i_forgetting_max], change_threshold=v[self.i_change_threshold],
+                yield_ratio=v[self.i_yield_ratio], min_step=v[self.i_rls_min_step])
         x_r = v[self.i_f_ref] / self.k_hat + self.x_e
         self.x_f = v[self.i_x_d] - x_r  # the command stays continuous through the switch
         self.v_f = 0.0
+        self._x_r = None
+        self._window = [0.0, 0.0, 0]
+        self._window_start = time
+        self._stop = [0.0, 0, time]
+        self._restart = [0.0, 0, time]
 
-    def _rls_update(self, x: float, force: float) -> None:
-        """One recursive-least-squares step with forgetting (paper Eq. 4-8, 13)."""
+    def _identify(self, time: float, x: float, force: float, f_ref: float) -> None:
+        """Period means into the RLS; the stop rule and its restart."""
         v = self.values
-        lam = self.lam
-        if v[self.i_estimate_surface] >= 0.5:
-            phi = np.array([x * 1e3, 1.0])  # regressor [x in mm, 1]
-            P = self.P
-            Pphi = P @ phi
-            gain = Pphi / (lam + phi @ Pphi)
-            error = force - phi @ self.theta
-            self.theta += gain * error
-            self.P = (P - np.outer(gain, Pphi)) / lam
-            k_new = self.theta[0] * 1e3
-            self.k_raw = k_new
-            if k_new > 0:
-                self.k_hat = k_new
-                self.x_e = -self.theta[1] / k_new
-        else:
-            phi = x - self.x_e
-            P = self.P_scalar
-            gain = P * phi / (lam + phi * P * phi)
-            error = force - self.k_hat * phi
-            self.k_hat = max(self.k_hat + gain * error, 1.0)
-            self.k_raw = self.k_hat
-            self.P_scalar = (P - gain * phi * P) / lam
-        # adaptive forgetting (paper §3.3): toward 1 while the error is below its running mean; a
-        # sudden error far above it is a change of the environment: forget and reset the covariance
-        magnitude = abs(error)
-        if self.error_mean is None:
-            self.error_mean = magnitude
-        if magnitude < self.error_mean:
-            self.lam = min(lam + v[self.i_forgetting_rate] * (1.0 - lam), v[self.i_forgetting_max])
-        else:
-            self.lam = v[self.i_forgetting]
-            if magnitude > v[self.i_change_factor] * max(self.error_mean, 1e-3):
-                self._reset_covariance()
-        self.error_mean = 0.95 * self.error_mean + 0.05 * magnitude
+        window = self._window
+        window[0] += x
+        window[1] += force
+        window[2] += 1
+        stop, restart = self._stop, self._restart
+        for acc in (stop, restart):
+            acc[0] += force - f_ref
+            acc[1] += 1
+        period = v[self.i_identification_period]
+        if time - self._window_start >= period - 1e-12 and window[2]:
+            x_mean, f_mean, n = window[0] / window[2], window[1] / window[2], window[2]
+            self._window = [0.0, 0.0, 0]
+            self._window_start = time
+            if f_mean <= v[self.i_rls_min_force]:
+                self.identifier.pause()
+            elif self.identifying:
+                position_noise = self.identifier.stiffness * v[self.i_encoder_resolution] / math.sqrt(12.0)
+                self.identifier.update(x_mean, f_mean, math.hypot(self._sample_noise, position_noise) / math.sqrt(n))
+                k = self.identifier.stiffness
+                if k > 0:
+                    self.k_hat = k
+                    self.x_e = self.identifier.rest_position
+        tolerance = abs(f_ref)
+        if self.identifying and time - stop[2] >= v[self.i_stop_window] - 1e-12:
+            if abs(stop[0] / stop[1]) <= v[self.i_stop_tolerance] * tolerance and (
+                    self.identifier.normalised_error <= v[self.i_stop_convergence]):
+                self.identifying = False  # the paper's stop rule: the force meets f_r, the model explains it
+            self._stop = [0.0, 0, time]
+        if time - restart[2] >= v[self.i_restart_window] - 1e-12:
+            if not self.identifying and abs(restart[0] / restart[1]) > v[self.i_restart_tolerance] * tolerance:
+                self.identifying = True
+                self._stop = [0.0, 0, time]
+            self._restart = [0.0, 0, time]
 
-    def _reset_covariance(self) -> None:
-        p0 = self.values[self.i_p_initial]
-        self.P = np.diag([p0 * 1e-6, p0 * 1e-6])
-        self.P_scalar = p0
+    def _conductor_reached(self, force: float) -> bool:
+        """The force exceeds the identified cutting threshold by detect_margin on detect_samples
+        consecutive samples, once the environment has been seen to yield."""
+        v, identifier = self.values, self.identifier
+        if identifier is None or identifier.yield_updates < v[self.i_detect_after]:
+            return False
+        self._above = self._above + 1 if force > (1.0 + v[self.i_detect_margin]) * identifier.f_yield_max else 0
+        return self._above >= v[self.i_detect_samples]
 
     def force_law(self, time, dt, force):
         v = self.values
         f_ref, x = v[self.i_f_ref], v[self.i_x]
-        surface = v[self.i_estimate_surface] >= 0.5
-        # identification: RLS while informative, paused when the mean force meets f_r
-        if v[self.i_identify] >= 0.5:
-            self.force_sum += force
-            self.force_count += 1
-            if self.identifying:
-                mean = self.force_sum / self.force_count
-                if abs(mean - f_ref) <= v[self.i_stop_tolerance]:
-                    self.identifying = False
-                elif force > v[self.i_rls_min_force] and x - self.x_e > v[self.i_rls_min_deflection] and (
-                        not surface or abs(x - self.x_last_update) >= v[self.i_rls_min_step]):
-                    self._rls_update(x, force)
-                    self.x_last_update = x
-                    self.force_sum, self.force_count = 0.0, 0
-                    self.above_conductor = self.above_conductor + 1 if self.k_raw > v[self.i_conductor_stiffness] else 0
-            elif abs(force - f_ref) > v[self.i_restart_tolerance]:
-                self.identifying = True
-                self.lam = v[self.i_forgetting]
-                self._reset_covariance()
-                self.force_sum, self.force_count = 0.0, 0
+        if self.identifier is not None:
+            self._identify(time, x, force, f_ref)
         self._publish_estimates()
-        if v[self.i_detect_conductor] >= 0.5 and self.above_conductor >= v[self.i_detect_updates]:
+        if v[self.i_detect_conductor] >= 0.5 and self._conductor_reached(force):
             self.hold(x - v[self.i_hold_backoff])
             return self.track_position(self.hold_position, dt)
-        # the stiffness the impedance works with: bounded, since a cut advancing at constant force
-        # makes the identified local slope meaningless (near 0) until the conductor is reached
+        # the stiffness the impedance works with, bounded (a wrong first estimate must not make the
+        # reference position run away)
         k_env = min(max(self.k_hat, v[self.i_k_env_min]), v[self.i_k_env_max])
-        if surface and force > v[self.i_rls_min_force]:
-            x_e = x - force / k_env  # the (moving) groove bottom: blade less the elastic indentation
-        else:
-            x_e = self.x_e
         # impedance filter, implicit Euler (unconditionally stable at any k̂)
         scale = k_env / v[self.i_k_env_initial] if v[self.i_schedule_gains] >= 0.5 else 1.0
         m, b, k = (scale * v[self.i_m_impedance], scale * v[self.i_b_impedance], scale * v[self.i_k_impedance])
-        x_r = f_ref / k_env + x_e
+        x_r = f_ref / k_env + self.x_e
+        if self._x_r is not None and v[self.i_bumpless] >= 0.5:
+            # a new estimate moves x_r at once; the filter takes the step over at its own pace
+            self.x_f -= x_r - self._x_r
+        self._x_r = x_r
         if not (self.loop.last_error is not None and getattr(self.loop, "saturated", False)
                 and (self.v_f > 0) == (self.loop.last_error > 0)):
             # guard: hold the filter while the voltage saturates in the direction x_f moves
@@ -407,13 +429,13 @@ class RLSImpedance(ImpedanceController):
     """The paper's method: impedance control with online RLS stiffness identification."""
 
 
-GENERAL_FIXED = (("identify", 0.0), ("estimate_surface", 0.0), ("schedule_gains", 0.0))
+GENERAL_FIXED = (("identify", 0.0), ("schedule_gains", 0.0))
 
 
 @register_block("general_impedance")
 class GeneralImpedance(ImpedanceController):
     """The paper's "general impedance": fixed k̂_env and x_e, fixed gains — no identification of any
-    kind, whatever `identify`, `estimate_surface` or `schedule_gains` are set to."""
+    kind, whatever `identify` or `schedule_gains` are set to."""
 
     def start(self, time):
         for key, value in GENERAL_FIXED:

@@ -8,13 +8,19 @@ Key names carry their unit.
 
 | metric | definition |
 |---|---|
-| force_rmse_N, force_max_error_N, force_iae_Ns | RMS, max and integral of abs(f − f_r) over the force-control phase |
+| rise_time_s | from the start of force control (first contact) until abs(f − f_r) first falls within 5 % of f_r: the contact rise |
+| force_rmse_N | RMS of f − f_r over the force-control phase *after the contact rise* and outside the window of JUMP_WINDOW s after each stiffness jump: what the controller holds (nan when the force never reaches its reference: a cut at a force the layer cannot carry) |
+| force_rmse_phase_N, force_max_error_N, force_iae_Ns | RMS, max and integral of abs(f − f_r) over the whole force-control phase (the rise and the jumps included) |
+| jump_rmse_N, jump_peak_force_N | RMS of f − f_r within the window after the (last) jump, and the peak force there: the plant's own spike, reported on its own |
+| contact_overshoot_pct | the largest f − f_r after the contact rise and before any jump, % of f_r |
 | steady_state_error_N / _pct | mean f − f_r over the last `steady_window` s of the force-control phase (% of f_r) |
 | overshoot_after_jump_pct | after a stiffness jump: the largest abs(f − f_r) once the force has first come back to f_r (the jump's own spike is physics, not overshoot), % of f_r |
 | settling_time_2pct_s, _5pct_s | time from the jump until abs(f − f_r) stays within 2 % / 5 % of f_r |
 | stiffness_error_pct | abs(k̂_env − k_true)/k_true at the end, k_true the cable's contact_stiffness output |
 | stiffness_convergence_s | time from the jump (or contact) until k̂_env stays within 5 % of k_true |
 | stability_score | 10 / (1 + σ_e / (0.02 mean f_r)), σ_e the standard deviation of f − f_r over the force-control phase once the force has reached its reference (after contact and after each jump: from the first time abs(f − f_r) ≤ 5 % f_r, at least 0.2 s later): 10 for a steady force, 5 for a 2 % ripple |
+| cut_force_ripple_N | standard deviation of the force while the cut advances (the cut depth grew since the last sample): how steadily the blade cuts |
+| voltage_reversals_per_s | jumps of the voltage from one limit to the other (within 10 % of the largest abs(u) of the run, of either sign) per second of force control: chatter |
 | conductor_damage_m, residue_m, stripped_length_m | the cable's outputs at the end |
 | operation_time_s | until the blade is back within 0.1 mm of its start after the release, else the run's length |
 | efficiency_m_per_min | stripped_length / operation_time |
@@ -33,6 +39,8 @@ from ..analysis import signal_values
 RESIDUE_TOLERANCE = 50e-6  # [m] the cut counts as through (CablePlant.residue_tolerance)
 DAMAGE_TOLERANCE = 10e-6  # [m] elastic blade contact on the bare conductor of at most ~50 N (5e6 N/m): no scoring
 SETTLE_EXCLUSION = 0.2  # [s] left out of the stability score after contact and after each jump
+JUMP_WINDOW = 0.3  # [s] after a stiffness jump: the plant's spike and the controller's recovery, reported apart
+RISE_BAND = 0.05  # the contact rise ends when abs(f − f_r) first falls within this share of f_r
 STEADY_WINDOW = 0.5  # [s]
 
 
@@ -96,6 +104,17 @@ def compute(frame: pd.DataFrame, signals: dict[str, str], jump_times=(), cutting
             rel = np.abs(stiffness - true_stiffness) / np.maximum(true_stiffness, 1e-30)
             out["stiffness_convergence_s"] = _settling_time(t, rel, 0.05, i0)
 
+    cut = signal_values(frame, signals, "cut_depth")
+    if cut is not None and force is not None:
+        advancing = np.diff(cut, prepend=cut[0]) > 0
+        if advancing.sum() > 2:
+            out["cut_force_ripple_N"] = float(np.std(force[advancing]))
+    if voltage is not None and phase is not None and np.any(phase == 1.0):
+        u = voltage[phase == 1.0]
+        extreme = 0.9 * float(np.max(np.abs(voltage)))
+        sides = np.sign(u[np.abs(u) >= extreme]) if extreme > 0 else np.zeros(0)
+        duration = max(float(np.sum(phase == 1.0)) * float(np.median(np.diff(t))), 1e-12)
+        out["voltage_reversals_per_s"] = float(np.count_nonzero(np.diff(sides) != 0)) / duration
     if position is not None:
         operation_end = t[-1]
         if phase is not None and np.any(phase == 3.0):  # the release: the screw reverses
@@ -118,8 +137,26 @@ def _tracking(t, force, reference, mask, jump_times) -> dict:
     error = force - reference
     e = error[idx]
     dt = np.diff(t, prepend=t[0])
-    out["force_rmse_N"] = float(np.sqrt(np.mean(e ** 2)))
+    out["force_rmse_phase_N"] = float(np.sqrt(np.mean(e ** 2)))
     out["force_max_error_N"] = float(np.max(np.abs(e)))
+    # the contact rise, and the windows after the jumps, apart from what the controller holds
+    inside = np.nonzero(np.abs(e) <= RISE_BAND * np.abs(reference[idx]))[0]
+    jumps_inside = [tj for tj in jump_times if t[idx[0]] < tj <= t[idx[-1]]]
+    if len(inside):
+        i_rise = idx[inside[0]]
+        out["rise_time_s"] = float(t[i_rise] - t[idx[0]])
+        held = mask & (t >= t[i_rise])
+        for tj in jumps_inside:
+            held &= ~((t >= tj) & (t < tj + JUMP_WINDOW))
+        if held.any():
+            out["force_rmse_N"] = float(np.sqrt(np.mean(error[held] ** 2)))
+        before_jump = mask & (t >= t[i_rise]) & (t < (jumps_inside[0] if jumps_inside else math.inf))
+        f_ref_rise = max(float(np.mean(np.abs(reference[before_jump]))), 1e-9) if before_jump.any() else 1.0
+        if before_jump.any():
+            out["contact_overshoot_pct"] = float(100 * max(0.0, float(np.max(error[before_jump]))) / f_ref_rise)
+    else:
+        out["rise_time_s"] = math.nan
+        out["force_rmse_N"] = math.nan
     out["force_iae_Ns"] = float(np.sum(np.abs(e) * dt[idx]))
     t_end = t[idx[-1]]
     steady = idx[t[idx] >= t_end - STEADY_WINDOW]
@@ -155,4 +192,7 @@ def _tracking(t, force, reference, mask, jump_times) -> dict:
         for band, key in ((0.02, "settling_time_2pct_s"), (0.05, "settling_time_5pct_s")):
             out[key] = _settling_time(t[after], err, band * f_ref_j, 0)
         out["jump_peak_force_N"] = float(np.max(force[after]))
+        window = mask & (t >= tj) & (t < tj + JUMP_WINDOW)
+        if window.any():
+            out["jump_rmse_N"] = float(np.sqrt(np.mean(error[window] ** 2)))
     return out

@@ -140,6 +140,15 @@ def on_linear_spring(scenario_text: str) -> str:
     return text
 
 
+def hand_set(controller: str, component: str = "controller") -> dict:
+    """Overrides that give `controller` its hand-set gains (its source's defaults, designed on the 5e4
+    N/m spring of DESIGN.md) instead of the equal tuning's (tuned on the physical cable, some twenty
+    times stiffer): for the control laws' own claims on the linear spring."""
+    from cosim.wirestripper.tuning import hand_defaults
+
+    return {f"{component}.{name}": value for name, value in hand_defaults(controller).items()}
+
+
 def fmu(identifier: str) -> str:
     """One FMU by model identifier, a plant model of models_src/ or a test model of tests/models/
     (built on demand), for test modules that need only their own."""

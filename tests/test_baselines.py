@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import cosim
-from conftest import on_linear_spring
+from conftest import hand_set, on_linear_spring
 import cosim.wirestripper  # noqa: F401  (registers the baseline blocks)
 from cosim.blocks import BLOCKS
 
@@ -78,7 +78,9 @@ def test_runs_without_failure(scenario, block):
     frame = res.frame
     stop = 13.0 if scenario == "full_operation" else 4.0
     assert frame.index[-1] == pytest.approx(stop)
-    by_design_nan = ["controller.surface_at_contact"]  # nan until first contact (ForceController)
+    # nan until first contact (ForceController), and the supervisor's estimates while it does not run
+    by_design_nan = ["controller.surface_at_contact", "controller.residue_estimate",
+                     "controller.groove_depth_estimate", "controller.cut_force_estimate"]
     values = frame.drop(columns=by_design_nan)
     assert np.all(np.isfinite(values.to_numpy())), [c for c in values if not np.all(np.isfinite(values[c]))]
     assert np.isfinite(frame["controller.surface_at_contact"].iloc[-1])
@@ -90,7 +92,9 @@ def test_runs_without_failure(scenario, block):
 @pytest.mark.parametrize("block", BASELINES)
 def test_constant_force_tracking_before_and_after_the_jump(block):
     """On the environment the laws assume (a linear spring; the cable's contact is elastic-plastic)."""
-    frame = cosim.run(on_linear_spring(scenario_text("constant_force_stiffness_jump", block)), write_files=False).frame
+    # with the hand-set gains, designed on this spring (the equal tuning's are the physical cable's)
+    frame = cosim.run(on_linear_spring(scenario_text("constant_force_stiffness_jump", block)), hand_set(block),
+                      write_files=False).frame
     assert window_error(frame, 1.5, 2.0) < TOLERANCE_N
     assert window_error(frame, 3.5, 4.0) < TOLERANCE_N
     # settled, not a limit cycle: the voltage is steady at the end

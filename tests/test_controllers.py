@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import cosim
-from conftest import on_linear_spring
+from conftest import hand_set, on_linear_spring
 from test_cable_plant import F_CUT
 from cosim.stats import wilson_interval
 from cosim.wirestripper.study import compare, controller_names, format_table, with_controller
@@ -35,8 +35,9 @@ def jump_runs():
     # the step); the RLS starts from a prior twice too stiff (one fifteen times too stiff, the cable's
     # default, makes the spring's loading look like a yielding dent: test_control_laws.py)
     priors = {"rls_impedance": {"controller.k_env_initial": 1e5}, "general_impedance": {"controller.k_env_initial": 5e4}}
+    # with their hand-set gains, designed on this spring (the equal tuning's are the physical cable's)
     return {block: cosim.run(on_linear_spring(with_block(JUMP, block)),
-                             {"gear.nut_play": 0.0, **prior,
+                             {"gear.nut_play": 0.0, **prior, **hand_set(block),
                               "record.variables": ["cable.*", "controller.*", "gear.x", "gear.axial_stiffness", "reference.*"]},
                              write_files=False)
             for block, prior in priors.items()}
@@ -70,12 +71,14 @@ def test_rls_estimate_converges_to_the_stiffness_the_encoder_sees(jump_runs):
 
 def test_general_impedance_keeps_the_steady_error_of_the_formula(jump_runs):
     """(f − f_r)/f_r = k/(k + k_env) · (k_env/k̂_env − 1), DESIGN.md."""
-    frame = jump_runs["general_impedance"].frame
-    f_ref, k, k_hat = 20.0, 1e4, 5e4  # f_r of the scenario; k_impedance's default, k_env_initial as set
+    run = jump_runs["general_impedance"]
+    frame = run.frame
+    f_ref, k_hat = 20.0, 5e4  # f_r of the scenario; k_env_initial as set
+    k = run.structure.start_value("controller.k_impedance")  # its default (the equal tuning's)
     k_env = seen_stiffness(frame, 3.5, 4.0)  # the environment as the encoder-side law sees it
     predicted = k / (k + k_env) * (k_env / k_hat - 1)
     measured = (steady(frame, "cable.f") - f_ref) / f_ref
-    assert predicted > 0.1  # a real error: 17.6 % on a tenfold step
+    assert predicted > 0.02  # a real error on a tenfold step (17.6 % with the hand-set k = 1e4 N/m)
     assert measured == pytest.approx(predicted, rel=0.10)
     # before the step k_env = k̂_env: no error
     assert abs(steady(frame, "cable.f", 1.5, 1.99) - f_ref) < 0.01 * f_ref
@@ -88,13 +91,16 @@ def test_metrics_of_the_jump_run(jump_runs):
     # the RLS estimate is the stiffness the encoder sees, the spring's in series with the drive's axial
     # chain: 7.7 % below the 5e5 N/m spring after the step (test above)
     assert rls["stiffness_error_pct"] < 10.0 and general["stiffness_error_pct"] > 80.0
-    assert rls["force_rmse_N"] < general["force_rmse_N"]
+    # the general impedance's rise takes until after the jump on the spring: over the whole phase it is
+    # the worse, after its late rise its RMSE covers only its steady error
+    assert rls["rise_time_s"] < general["rise_time_s"] and rls["force_rmse_phase_N"] < general["force_rmse_phase_N"]
     assert rls["jump_peak_force_N"] > 150  # the tenfold spike of the plant itself (physics)
 
 
 @pytest.mark.parametrize("scenario", ["sine_force_stiffness_jump", "ramp_force_stiffness_jump"])
 def test_rls_tracks_moving_references_after_the_jump(scenario):
-    frame = cosim.run(on_linear_spring((SCENARIOS / f"{scenario}.toml").read_text()), write_files=False).frame
+    frame = cosim.run(on_linear_spring((SCENARIOS / f"{scenario}.toml").read_text()),
+                      {"controller.k_env_initial": 1e5, **hand_set("rls_impedance")}, write_files=False).frame
     window = frame.loc[3.0:4.0]
     error = window["cable.f"] - window["reference.value"]
     assert np.sqrt(np.mean(error ** 2)) < 0.05 * window["reference.value"].mean()
@@ -111,15 +117,23 @@ def test_full_operation_cuts_through_without_damaging_the_conductor():
     assert list(dict.fromkeys(phases)) == [0.0, 1.0, 2.0, 3.0]  # approach, force, hold, retract
 
 
+@pytest.fixture(scope="module")
+def full_runs():
+    """Every controller on the nominal cable's full operation, with the depth stop."""
+    return {controller: cosim.run(with_controller(SCENARIOS / "full_operation.toml", controller),
+                                  {"record.variables": ["cable.*", "controller.*", "gear.x", "motor.u"]},
+                                  write_files=False)
+            for controller in controller_names()}
+
+
 @pytest.mark.parametrize("controller", controller_names())
-def test_every_controller_runs_the_full_operation(controller):
+def test_every_controller_runs_the_full_operation(controller, full_runs):
     """On the nominal cable every controller approaches, cuts through within the residue tolerance,
     dents the conductor by less than the damage tolerance, holds, strips and retracts. In the
     insulation the force never exceeds the cut force (the layer cannot carry more); the controllers that
     overshoot the depth stop onto the bare strands press harder only there, and dent only there
     (measured on the nominal cable: 0-3.5 um, peaks 40-108 N)."""
-    result = cosim.run(with_controller(SCENARIOS / "full_operation.toml", controller),
-                       {"record.variables": ["cable.*", "controller.*", "gear.x"]}, write_files=False)
+    result = full_runs[controller]
     frame, m = result.frame, result.metrics
     assert result.ok and frame.index[-1] == 13.0
     assert list(dict.fromkeys(frame["controller.phase"])) == [0.0, 1.0, 2.0, 3.0]
@@ -133,6 +147,94 @@ def test_every_controller_runs_the_full_operation(controller):
     if m["conductor_damage_m"] > 0:
         assert frame["cable.layer"].max() == 2
     assert abs(frame["gear.x"].iloc[-1]) < 1e-4  # back at the start
+
+
+def test_the_rls_controller_cuts_without_chatter(full_runs):
+    """Steady cutting: the RLS controller's voltage never jumps from one limit to the other, and its
+    force ripple while the cut advances is within the baselines' (the force a cut runs at is the
+    material's, 5 % uneven; a chattering controller adds its own)."""
+    rls = full_runs["rls_impedance"].metrics
+    assert rls["voltage_reversals_per_s"] == 0.0
+    baselines = [run.metrics for name, run in full_runs.items() if name != "rls_impedance"]
+    assert rls["cut_force_ripple_N"] <= max(m["cut_force_ripple_N"] for m in baselines)
+    assert rls["cut_force_ripple_N"] < 0.05 * F_CUT
+
+
+def test_the_phases_and_the_efficiency_follow_each_controller(full_runs):
+    """The strip starts when the feed holds (a condition event), so the operation time is each
+    controller's own: the strip begins at the hold and the release 4 s later."""
+    for run in full_runs.values():
+        frame = run.frame
+        hold = frame.index[np.argmax(frame["controller.phase"].to_numpy() >= 2)]
+        assert [e["held_s"] for e in run.fired_events] == [hold] * 3
+        assert frame["cable.stripped_length"].loc[:hold].max() == 0.0
+        release = frame.index[np.argmax(frame["controller.phase"].to_numpy() == 3)]
+        assert release == pytest.approx(hold + 4.0, abs=1.5e-3)
+    efficiencies = {round(run.metrics["efficiency_m_per_min"], 4) for run in full_runs.values()}
+    assert len(efficiencies) > 1
+
+
+def test_the_rls_controller_detects_the_conductor_from_its_identified_cut_force():
+    """No depth stop: the RLS controller cuts until the force exceeds the identified cutting threshold
+    by the margin — on the strands, which do not cut — and holds there, through and within the damage
+    tolerance (it arrives at full speed, ~16 mm/s: the one sample of detection and the drive's
+    deceleration dent the strands by ~8 um of the 10 um allowed)."""
+    result = cosim.run(SCENARIOS / "full_operation.toml", {"controller.insulation_thickness_measured": 0.0,
+                                                           "record.variables": ["cable.*", "controller.*"]},
+                       write_files=False)
+    frame, m = result.frame, result.metrics
+    hold = int(np.argmax(frame["controller.phase"].to_numpy() == 2))
+    assert hold > 0 and frame["cable.layer"].iloc[hold] == 2  # held on the conductor
+    threshold = frame["controller.yield_force_estimate"].iloc[hold]
+    assert threshold == pytest.approx(F_CUT, rel=0.1)  # the identified threshold is the cut force
+    assert frame["cable.f"].iloc[hold] > 1.5 * threshold > frame["cable.f"].iloc[hold - 1]  # detect_samples = 1
+    assert m["residue_m"] == 0.0 and m["conductor_damage_m"] <= 10e-6 and m["success"] == 1.0
+
+
+@pytest.mark.parametrize("controller", ["rls_impedance", "pid_force"])
+def test_the_supervisor_identifies_the_groove_and_stops_within_the_residue_bound(controller):
+    """The identification-based stop on the physical cable: its probe finds the groove bottom the
+    cable reports (cut + dent) within 2 um — the blade's lead over it, F_cut/k, is some 25 um — and the
+    operation ends cut through and undamaged."""
+    result = cosim.run(with_controller(SCENARIOS / "full_operation.toml", controller),
+                       {"controller.supervise": 1.0, "record.variables": ["cable.*", "controller.*"]},
+                       write_files=False)
+    frame, m = result.frame, result.metrics
+    state = frame["controller.supervisor_state"].to_numpy()
+    first_place = int(np.argmax(state == 4.0))  # the first probe's estimate is published here
+    assert first_place > 0
+    row = frame.iloc[first_place]
+    groove = row["cable.cut_depth"] + row["cable.plastic_depth"]
+    assert row["controller.groove_depth_estimate"] == pytest.approx(groove, abs=2e-6)
+    assert row["controller.residue_estimate"] == pytest.approx(row["cable.residue"], abs=2e-6)
+    assert row["controller.cut_force_estimate"] == pytest.approx(F_CUT, rel=0.1)
+    assert m["residue_m"] <= 50e-6 and m["conductor_damage_m"] <= 10e-6 and m["success"] == 1.0
+
+
+def test_rls_identification_under_half_a_newton_of_noise():
+    """Constant force with the tenfold jump under 0.5 N of load-cell noise (first contact at 5 σ):
+    the variance-driven forgetting stays at or above 0.99 in steady state before and after the jump,
+    and the estimate is the stiffness the encoder sees."""
+    result = cosim.run(on_linear_spring(with_block(JUMP, "rls_impedance")),
+                       {"gear.nut_play": 0.0, "controller.k_env_initial": 1e5, "controller.sensor_noise": 0.5,
+                        "controller.contact_force": 2.5,
+                        "record.variables": ["cable.*", "controller.*", "gear.axial_stiffness"]}, write_files=False)
+    frame = result.frame
+    for t0, t1 in ((1.5, 1.99), (3.0, 4.0)):
+        assert frame["controller.forgetting_factor"].loc[t0:t1].median() >= 0.99
+        assert frame["controller.forgetting_factor"].loc[t0:t1].min() >= 0.98
+        assert frame["controller.k_env_estimate"].loc[t1] == pytest.approx(seen_stiffness(frame, t1), rel=0.05)
+
+
+def test_the_stop_rule_fires_in_the_constant_force_scenario():
+    """The paper's stop rule on the physical cable: identification stops once the force holds f_r,
+    resumes at the stiffness jump."""
+    frame = cosim.run(JUMP, write_files=False).frame
+    identifying = frame["controller.identifying"]
+    assert identifying.loc[:1.99].min() == 0.0  # it stopped before the jump
+    stopped = identifying.loc[:1.99].idxmin()
+    assert abs(frame["cable.f"].loc[stopped - 0.1:stopped].mean() - 20.0) < 0.1
+    assert identifying.loc[2.0:2.1].max() == 1.0  # and resumed after it
 
 
 def test_sensor_options_are_honoured():

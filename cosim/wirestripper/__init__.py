@@ -21,5 +21,7 @@ def compare(scenario, *args, **kwargs):
 def add_commands(sub) -> None:
     """The application's commands on the cosim command line."""
     from .study import add_command
+    from .tuning import add_command as add_tune_command
 
     add_command(sub)
+    add_tune_command(sub)

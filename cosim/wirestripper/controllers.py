@@ -22,14 +22,24 @@ position-controlled feed :class:`PositionFeed` is here too.
 
 from __future__ import annotations
 
+import functools
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from ..blocks import PythonBlock, clamp, input_, local, output, parameter, register_block
 from .identification import EnvironmentIdentifier
+from .supervisor import POSITION, STOP, StopSupervisor
 
 APPROACH, FORCE_CONTROL, HOLD, RETRACT = 0.0, 1.0, 2.0, 3.0
+
+
+@functools.cache
+def _tuned_gains() -> dict:
+    from .tuning import tuned_gains
+
+    return tuned_gains()
 
 
 class PositionLoop:
@@ -126,6 +136,18 @@ class ForceController(PythonBlock):
                   "measurement ((outer − conductor diameter)/2); 0 = unknown, no depth stop", min=0.0),
         parameter("stop_margin", 25e-6, "m", "the feed holds this far short of the measured thickness: half "
                   "the 50 um residue the rotary strip tolerates", min=0.0),
+        parameter("supervise", 0.0, "1", "1: the identification-based stop of cosim.wirestripper.supervisor (cut to a "
+                  "conservative depth, probe the groove, place the blade, until the residue's upper bound is within "
+                  "residue_target) instead of the depth stop"),
+        parameter("thickness_uncertainty", 168e-6, "m", "supervisor: standard deviation of "
+                  "insulation_thickness_measured (cosim.wirestripper.study.thickness_measurement_std)", min=0.0),
+        parameter("residue_target", 25e-6, "m", "supervisor: the upper bound of the residue it stops at (half "
+                  "the 50 um the strip tolerates)", min=0.0),
+        parameter("confidence_z", 2.0, "1", "supervisor: the bound is the estimate plus this many σ", min=0.0),
+        parameter("probe_speed", 0.5e-3, "m/s", "supervisor: blade speed of the unloading probe", min=0.0),
+        parameter("place_speed", 1e-3, "m/s", "supervisor: blade speed while it places the blade", min=0.0),
+        parameter("conductor_margin", 0.5, "1", "supervisor: a force this share above the identified cut force "
+                  "is the strands", min=0.0),
         input_("f", "N", "measured contact force"),
         input_("x", "m", "measured blade position"),
         input_("f_ref", "N", "reference force f_r"),
@@ -134,8 +156,21 @@ class ForceController(PythonBlock):
         local("x_d", "m", "position command of the inner loop (where used)"),
         local("phase", "1", "0 approach, 1 force control, 2 hold (conductor detected), 3 retract"),
         local("surface_at_contact", "m", "insulation surface located at first contact"),
+        local("supervisor_state", "1", "supervisor: 0 off, 1 cut, 2 unload, 3 probe, 4 place, 5 done"),
+        local("residue_estimate", "m", "supervisor: identified residue t_measured − groove depth"),
+        local("groove_depth_estimate", "m", "supervisor: groove bottom below the surface, from the last probe"),
+        local("cut_force_estimate", "N", "supervisor: the force the cut runs at"),
     ]
     FEEDTHROUGH = {"u": ("f", "x", "f_ref")}
+
+    @classmethod
+    def declared_variables(cls, tuned: bool = True):
+        """The variables; with `tuned`, the gains of the last equal tuning (cosim/wirestripper/
+        tuned_gains.toml, written by `cosim tune`) as their defaults."""
+        specs = super().declared_variables()
+        gains = _tuned_gains().get(cls.block_name, {}) if tuned else {}
+        return [replace(spec, start=gains[spec.name], description=f"{spec.description} [default: equal tuning, "
+                        f"cosim tune; hand-set {spec.start:g}]") if spec.name in gains else spec for spec in specs]
 
     def start(self, time):
         self._rng = np.random.default_rng(int(self.values[self.i_noise_seed]))
@@ -145,6 +180,11 @@ class ForceController(PythonBlock):
         self.values[self.i_phase] = APPROACH
         self.values[self.i_x_d] = self.values[self.i_x]
         self.values[self.i_surface_at_contact] = math.nan
+        self.supervisor = None  # created at first contact, with supervise = 1 and a measured thickness
+        self._supervised = False  # the supervisor drives the position (probe, place)
+        for name in ("residue_estimate", "groove_depth_estimate", "cut_force_estimate"):
+            self.values[self.index[name]] = math.nan
+        self.values[self.i_supervisor_state] = 0.0
 
     # -- shared pieces --
 
@@ -187,14 +227,33 @@ class ForceController(PythonBlock):
             phase = FORCE_CONTROL
             v[self.i_surface_at_contact] = v[self.i_x] - f / v[self.i_k_env_initial]
             self.on_contact(time, f)
+            if v[self.i_supervise] >= 0.5 and v[self.i_insulation_thickness_measured] > 0:
+                self.supervisor = StopSupervisor(
+                    v[self.i_surface_at_contact], v[self.i_insulation_thickness_measured],
+                    v[self.i_thickness_uncertainty], target=v[self.i_residue_target], z=v[self.i_confidence_z],
+                    probe_speed=v[self.i_probe_speed], place_speed=v[self.i_place_speed],
+                    conductor_margin=v[self.i_conductor_margin])
         thickness = v[self.i_insulation_thickness_measured]
-        if phase == FORCE_CONTROL and thickness > 0 and (
+        command = None
+        if phase == FORCE_CONTROL and self.supervisor is not None:
+            command = self.supervisor.step(v[self.i_x], f)
+            self._publish_supervisor()
+            if command.mode == STOP:
+                self.hold(v[self.i_x])
+                phase = HOLD
+            elif command.mode == POSITION and not self._supervised:
+                self._supervised = True  # from the force law to the supervisor's position control: bumpless
+                v[self.i_x_d] = v[self.i_x]
+                self.loop.reset()
+        elif phase == FORCE_CONTROL and thickness > 0 and (
                 v[self.i_x] - v[self.i_surface_at_contact] >= thickness - v[self.i_stop_margin]):
             # depth stop: the cut is (nearly) through the measured insulation; the blade holds here
             self.hold(v[self.i_x])
             phase = HOLD
         v[self.i_phase] = phase
-        if phase == APPROACH:
+        if phase == FORCE_CONTROL and command is not None and command.mode == POSITION:
+            u = self.track_position(command.target, dt, command.speed)
+        elif phase == APPROACH:
             u = self.track_position(math.inf, dt, v[self.i_approach_speed])  # feed until contact
         elif phase == RETRACT:
             u = self.track_position(v[self.i_retract_position], dt, v[self.i_approach_speed])
@@ -203,6 +262,13 @@ class ForceController(PythonBlock):
         else:
             u = self.force_law(time, dt, f)
         v[self.i_u] = u
+
+    def _publish_supervisor(self) -> None:
+        v, supervisor = self.values, self.supervisor
+        v[self.i_supervisor_state] = supervisor.state
+        v[self.i_residue_estimate] = supervisor.residue_estimate
+        v[self.i_groove_depth_estimate] = supervisor.groove_depth
+        v[self.i_cut_force_estimate] = supervisor.cut_force
 
     def hold(self, position: float) -> None:
         """Stop the radial feed: hold `position` from now on."""
@@ -250,7 +316,8 @@ class ImpedanceController(ForceController):
         parameter("identify", 1.0, "1", "1: identify the environment online by RLS; 0: general impedance (fixed)"),
         parameter("schedule_gains", 1.0, "1", "1: scale m, b, k with k̂_env / k_env_initial"),
         parameter("bumpless", 1.0, "1", "1: a change of the estimates shifts x_f by the opposite of the step it makes "
-                  "in x_r, so that the command stays continuous and the impedance filter carries the step over"),
+                  "in x_r = f_r/k̂ + x̂_e, so that the command stays continuous and the impedance filter carries the "
+                  "step over; the rest position's advance by the flow rule passes (Eq. 10 follows the groove)"),
         parameter("identification_period", 5e-3, "s", "RLS updates on the means of x and f over this period "
                   "(the paper's sampling-period average)", min=0.0),
         parameter("p_initial", 1e12, "(N/m)2", "initial RLS covariance of k̂_env (DESIGN.md prototype)", min=0.0),
@@ -283,7 +350,9 @@ class ImpedanceController(ForceController):
                   min=0.0),
         parameter("detect_margin", 0.5, "1", "conductor: the force exceeds the identified cutting threshold by this "
                   "fraction of it ...", min=0.0),
-        parameter("detect_samples", 3.0, "1", "... on this many consecutive samples ...", min=1.0),
+        parameter("detect_samples", 1.0, "1", "... on this many consecutive samples (one: the margin is some 50 "
+                  "noise standard deviations of the load cell, and at a full-speed cut every millisecond of delay "
+                  "is ~16 um further into the strands) ...", min=1.0),
         parameter("detect_after", 3.0, "1", "... once the environment has yielded on this many updates", min=1.0),
         parameter("hold_backoff", 10e-6, "m", "on conductor detection the feed holds this far behind x", min=0.0),
         local("k_env_estimate", "N/m", "identified environment stiffness k̂_env"),
@@ -306,7 +375,7 @@ class ImpedanceController(ForceController):
         self.v_f = 0.0
         self.identifying = v[self.i_identify] >= 0.5
         self.identifier = None  # created at first contact
-        self._x_r = None
+        self._k_env = None  # [N/m] the k̂ Eq. 10 used at the last sample
         self._window = [0.0, 0.0, 0]  # sums of x and f, and their count, over the identification period
         self._window_start = time
         self._stop = [0.0, 0, time]  # the stop rule's sum of f − f_r, count and window start
@@ -341,7 +410,7 @@ class ImpedanceController(ForceController):
         x_r = v[self.i_f_ref] / self.k_hat + self.x_e
         self.x_f = v[self.i_x_d] - x_r  # the command stays continuous through the switch
         self.v_f = 0.0
-        self._x_r = None
+        self._k_env = None  # [N/m] the k̂ Eq. 10 used at the last sample
         self._window = [0.0, 0.0, 0]
         self._window_start = time
         self._stop = [0.0, 0, time]
@@ -396,8 +465,12 @@ class ImpedanceController(ForceController):
     def force_law(self, time, dt, force):
         v = self.values
         f_ref, x = v[self.i_f_ref], v[self.i_x]
+        rest_before, flowed = self.x_e, 0.0
         if self.identifier is not None:
             self._identify(time, x, force, f_ref)
+            if self.identifying:
+                self.x_e = self.identifier.propagate(x)  # the groove follows the blade between updates
+            flowed, self.identifier.flow_advance = self.identifier.flow_advance, 0.0
         self._publish_estimates()
         if v[self.i_detect_conductor] >= 0.5 and self._conductor_reached(force):
             self.hold(x - v[self.i_hold_backoff])
@@ -409,10 +482,12 @@ class ImpedanceController(ForceController):
         scale = k_env / v[self.i_k_env_initial] if v[self.i_schedule_gains] >= 0.5 else 1.0
         m, b, k = (scale * v[self.i_m_impedance], scale * v[self.i_b_impedance], scale * v[self.i_k_impedance])
         x_r = f_ref / k_env + self.x_e
-        if self._x_r is not None and v[self.i_bumpless] >= 0.5:
-            # a new estimate moves x_r at once; the filter takes the step over at its own pace
-            self.x_f -= x_r - self._x_r
-        self._x_r = x_r
+        if self._k_env is not None and v[self.i_bumpless] >= 0.5:
+            # a new estimate moves x_r at once: the filter takes that step over at its own pace — except
+            # the rest position's advance by the flow rule, the groove the cut leaves, which Eq. 10 follows,
+            # and a moving reference, which Eq. 10 feeds forward
+            self.x_f -= f_ref / k_env - f_ref / self._k_env + (self.x_e - rest_before - flowed)
+        self._k_env = k_env
         if not (self.loop.last_error is not None and getattr(self.loop, "saturated", False)
                 and (self.v_f > 0) == (self.loop.last_error > 0)):
             # guard: hold the filter while the voltage saturates in the direction x_f moves

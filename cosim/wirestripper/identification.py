@@ -88,6 +88,7 @@ class EnvironmentIdentifier:
         self.error_smoothing, self.yield_margin, self.yield_confirm = error_smoothing, yield_margin, yield_confirm
         self._surprises = 0  # consecutive advancing periods far below the spring
         self._last_ratio = 0.0  # e²/σ² of the last update
+        self.flow_advance = 0.0  # [m] how far the flow rule moved the rest position (the user resets it)
         self._stiffness = ScalarRLS(k_initial, p_stiffness)  # [N/m]
         self._rest = ScalarRLS(rest_position, p_rest)  # [m]
         self._yield = ScalarRLS(math.nan, p_yield)  # [N]; nan until the environment has been seen to yield
@@ -160,7 +161,9 @@ class EnvironmentIdentifier:
             self.f_yield_max = self.f_yield if math.isnan(self.f_yield_max) else max(self.f_yield_max, self.f_yield)
             # the flow rule: the rest position moves with the blade, never back; the elastic samples
             # that follow average afresh (the old ones describe a surface that is gone)
-            self._rest.theta = max(self._rest.theta, x - self.f_yield / k_hat)
+            flowed = max(self._rest.theta, x - self.f_yield / k_hat)
+            self.flow_advance += flowed - self._rest.theta
+            self._rest.theta = flowed
             self._rest.reopen()
         else:
             self.regime = ELASTIC
@@ -182,6 +185,15 @@ class EnvironmentIdentifier:
                 self._rest.update(x - force / self._stiffness.theta, 1.0, lam)
         self._forget(error, sigma)
         return self.regime
+
+    def propagate(self, x: float) -> float:
+        """The model's state between updates: where the spring would carry more than f̂_yield, the rest
+        position follows the blade (the flow rule, sample by sample). Returns x̂_e [m]."""
+        k, threshold = self.stiffness, self.f_yield
+        if k > 0 and threshold == threshold and k * (x - self._rest.theta) > threshold:
+            self.flow_advance += x - threshold / k - self._rest.theta
+            self._rest.theta = x - threshold / k
+        return self._rest.theta
 
     def pause(self) -> None:
         """The data stop (contact lost, force below the identification's minimum): the next update

@@ -72,10 +72,40 @@ def comparison_figures(frames: dict, signals: dict, title: str = "") -> dict:
         curves[name] = force
         if reference is None:
             reference = signal_values(frame, signals, "force_reference")
+    supervised = {k: v for k, v in curves.items() if k.endswith(" + supervisor")}
+    curves = {k: v for k, v in curves.items() if k not in supervised}
     figures = {"comparison_force.png": tracking_figure(curves, time, reference,
                                                        title or "force tracking, every controller (nominal cable)")}
+    if supervised:
+        figures["comparison_force_supervisor.png"] = tracking_figure(
+            supervised, time, reference, "force, every controller with the identification-based stop (nominal cable)")
     pair = {k: v for k, v in curves.items() if k in PAPER_PAIR}
     if len(pair) == 2:
         figures["rls_vs_general.png"] = tracking_figure(pair, time, reference,
                                                         "RLS impedance against general impedance (nominal cable)")
     return figures
+
+
+def accuracy_figure(frame):
+    """Accuracy (with its 95 % Wilson interval) against the thickness measurement's σ, one colour per
+    controller: solid with the depth stop, dashed with the supervisor."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
+    controllers = list(dict.fromkeys(v.replace(" + supervisor", "") for v in frame.variant))
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, controller in enumerate(controllers):
+        for suffix, style in (("", "-"), (" + supervisor", "--")):
+            rows = frame[frame.variant == controller + suffix].sort_values("sigma_um")
+            if len(rows):
+                ax.errorbar(rows.sigma_um * (1 + 0.02 * (k - len(controllers) / 2)), rows.accuracy_pct,
+                            yerr=[rows.accuracy_pct - rows.ci95_low_pct, rows.ci95_high_pct - rows.accuracy_pct],
+                            linestyle=style, marker="o", capsize=2, color=colours[k % len(colours)],
+                            label=controller + suffix)
+    ax.set_xscale("log")
+    ax.set_xlabel("thickness measurement σ [µm]")
+    ax.set_ylabel("accuracy [%] (95 % CI)")
+    ax.set_ylim(-2, 102)
+    ax.legend(fontsize=7, ncol=2)
+    ax.set_title("accuracy against the thickness measurement's uncertainty: depth stop (solid), supervisor (dashed)")
+    return fig

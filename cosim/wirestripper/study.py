@@ -78,7 +78,8 @@ THICKNESS_MEASUREMENT_STD = thickness_measurement_std()  # [m] 168 um
 # the load cell every compared controller reads (module docstring): noise std [N] and resolution [N];
 # first contact counts at 5 noise standard deviations (a 0.5 N threshold under 0.2 N of noise fires in the air)
 LOAD_CELL = {"sensor_noise": 0.2, "quantization": 0.015, "contact_force": 1.0}
-TABLE_METRICS = ["efficiency_m_per_min", "stability_score", "force_rmse_N", "conductor_damage_m"]
+TABLE_METRICS = ["efficiency_m_per_min", "stability_score", "force_rmse_N", "rise_time_s", "jump_rmse_N",
+                 "conductor_damage_m", "residue_m", "operation_time_s"]
 
 
 def controller_names() -> list[str]:
@@ -106,17 +107,29 @@ def parts(structure) -> tuple[str, str]:
     return controllers[0], force.split(".", 1)[0]
 
 
-def controller_variant(structure, controller: str) -> dict:
+# the two ways a cut ends (the ablation): the depth stop, and the identification-based supervisor
+STOPS = {"depth stop": {}, "supervisor": {"supervise": 1.0}}
+
+
+def variant_name(controller: str, stop: str = "depth stop") -> str:
+    return controller if stop == "depth stop" else f"{controller} + supervisor"
+
+
+def controller_variant(structure, controller: str, stop: str = "depth stop", uncertainty: float | None = None) -> dict:
     """The overrides that make `controller` the scenario's force controller: its block, and of the
     scenario's controller parameters those the new block declares (an impedance controller's
-    estimate_surface means nothing to a PID)."""
+    identification settings mean nothing to a PID); with `stop` = "supervisor" the identification-
+    based stop, told the thickness measurement's standard deviation `uncertainty` [m]."""
     from ..blocks import BLOCKS
 
     name, _ = parts(structure)
     declared = {spec.name for spec in BLOCKS[controller].declared_variables()}
     given = structure.scenario.data["components"][name].get("parameters", {})
-    variant = {f"components.{name}.block": controller,
-               f"components.{name}.parameters": {k: v for k, v in given.items() if k in declared}}
+    parameters = {k: v for k, v in given.items() if k in declared}
+    parameters.update(STOPS[stop])
+    if stop == "supervisor" and uncertainty is not None:
+        parameters["thickness_uncertainty"] = uncertainty
+    variant = {f"components.{name}.block": controller, f"components.{name}.parameters": parameters}
     # signals the scenario points at the controller explicitly, which this block may not have
     explicit = structure.scenario.data.get("analysis", {}).get("signals", {})
     if any(ref.split(".", 1)[0] == name and ref.split(".", 1)[1] not in declared for ref in explicit.values()):
@@ -133,20 +146,24 @@ def with_controller(scenario, controller: str):
     return structure_of(structure, controller_variant(structure, controller))
 
 
-def comparison_specs(scenario, n: int = 20, seed: int = 0, controllers: list[str] | None = None) -> tuple[dict, dict]:
+def comparison_specs(scenario, n: int = 20, seed: int = 0, controllers: list[str] | None = None,
+                     sigma: float = THICKNESS_MEASUREMENT_STD, stops=None) -> tuple[dict, dict]:
     """The two sweep specs of a comparison: the trials (a random design of n cables drawn with
-    `seed`, every controller a variant) and the nominal runs (every controller on the scenario's own
-    cable)."""
+    `seed`, every controller with every stop a variant) and the nominal runs (every controller on the
+    scenario's own cable). `sigma` [m]: the thickness measurement's error; `stops`: of STOPS (default:
+    both where the scenario measures the thickness, else the depth stop alone, which then never acts)."""
     from ..runner import structure_of
 
     structure = structure_of(scenario)
     controller, cable = parts(structure)
     controllers = controllers or controller_names()
-    variants = {name: controller_variant(structure, name) for name in controllers}
-    parameters = {f"{cable}.{key}": dict(table) for key, table in CABLE_POPULATION.items()}
     measured = f"{controller}.insulation_thickness_measured"
+    stops = list(stops or (STOPS if structure.start_value(measured) else ["depth stop"]))
+    variants = {variant_name(name, stop): controller_variant(structure, name, stop, sigma)
+                for name in controllers for stop in stops}
+    parameters = {f"{cable}.{key}": dict(table) for key, table in CABLE_POPULATION.items()}
     if structure.start_value(measured):  # the scenario uses the depth stop: the measurement has an error
-        parameters[measured] = {"distribution": "normal", "mean": 0.0, "std": THICKNESS_MEASUREMENT_STD,
+        parameters[measured] = {"distribution": "normal", "mean": 0.0, "std": sigma,
                                 "plus": f"{cable}.insulation_thickness"}
     if structure.scenario.path is None:
         from ..checks import ScenarioError
@@ -209,15 +226,17 @@ class Comparison:
 
 def compare(scenario, n: int = 20, seed: int = 0, controllers: list[str] | None = None, *, executor="pool",
             workers: int | None = None, address=None, folder: str | Path | None = None, resume: bool = False,
-            overwrite: bool = False, retry_failed: bool = False, progress="auto") -> Comparison:
-    """Run every controller (or `controllers`) on n seeded cables and on the nominal cable, as two
-    sweeps into `folder` (default results/compare_<scenario>); writes the table and figures."""
+            overwrite: bool = False, retry_failed: bool = False, progress="auto", sigma: float = THICKNESS_MEASUREMENT_STD,
+            stops=None) -> Comparison:
+    """Run every controller (or `controllers`), with every stop (or `stops`), on n seeded cables and on
+    the nominal cable, as two sweeps into `folder` (default results/compare_<scenario>); writes the
+    table and figures."""
     from ..runner import structure_of
     from ..sweep import load_spec, sweep
 
     structure = structure_of(scenario)
     folder = Path(folder) if folder is not None else Path("results") / f"compare_{structure.name}"
-    trials_spec, nominal_spec = comparison_specs(structure, n, seed, controllers)
+    trials_spec, nominal_spec = comparison_specs(structure, n, seed, controllers, sigma, stops)
     kwargs = dict(executor=executor, workers=workers, address=address, resume=resume, overwrite=overwrite,
                   retry_failed=retry_failed, progress=progress)
     trials_spec, nominal_spec = load_spec(trials_spec), load_spec(nominal_spec)
@@ -247,25 +266,89 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
         "efficiency_m_per_min": table.efficiency_m_per_min,
         "stability_score": table.stability_score,
         "force_rmse_N": table.force_rmse_N,
+        "rise_time_s": table.rise_time_s,
+        "jump_rmse_N": table.jump_rmse_N,
         "conductor_damage_um": 1e6 * table.conductor_damage_m,
+        "residue_um": 1e6 * table.residue_m,
+        "operation_time_s": table.operation_time_s,
         "wilcoxon_p_rmse_vs_rls": table[f"force_rmse_N_p_vs_{reference}"],
     })
 
 
+def _number(value, fmt: str) -> str:
+    return "—" if value is None or (isinstance(value, float) and math.isnan(value)) else format(value, fmt)
+
+
 def format_table(table: pd.DataFrame) -> str:
-    """Markdown table in the layout of the paper's Table 2."""
-    lines = ["| controller | accuracy % (95 % CI) | efficiency m/min | stability (0–10) | force RMSE N | "
-             "p (RMSE vs RLS) | failed runs |",
-             "|---|---|---|---|---|---|---|"]
+    """Markdown table in the layout of the paper's Table 2, with the metrics that measure the
+    controller (cosim/wirestripper/metrics.py): the force RMSE once the contact rise is over and
+    outside the window after a jump, the rise time, and the residue."""
+    lines = ["| controller | accuracy % (95 % CI) | efficiency m/min | stability (0–10) | force RMSE N | rise s | "
+             "residue um | p (RMSE vs RLS) | failed runs |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for _, r in table.iterrows():
-        p = "—" if math.isnan(r.wilcoxon_p_rmse_vs_rls) else f"{r.wilcoxon_p_rmse_vs_rls:.3g}"
         accuracy = "—" if math.isnan(r.accuracy_pct) else (
             f"{r.accuracy_pct:.1f} ({r.accuracy_ci95_low_pct:.1f}–{r.accuracy_ci95_high_pct:.1f})")
         efficiency = "—" if not r.efficiency_m_per_min > 0 else f"{r.efficiency_m_per_min:.3f}"
         # no score: the force never came within 5 % of its reference, so there is no ripple to rate
-        stability = "—" if math.isnan(r.stability_score) else f"{r.stability_score:.2f}"
-        lines.append(f"| {r.controller} | {accuracy} | {efficiency} | {stability} | "
-                     f"{r.force_rmse_N:.2f} | {p} | {r.failed_runs} |")
+        lines.append(f"| {r.controller} | {accuracy} | {efficiency} | {_number(r.stability_score, '.2f')} | "
+                     f"{_number(r.force_rmse_N, '.2f')} | {_number(r.rise_time_s, '.3f')} | "
+                     f"{_number(r.residue_um, '.0f')} | {_number(r.wilcoxon_p_rmse_vs_rls, '.3g')} | {r.failed_runs} |")
+    return "\n".join(lines)
+
+
+# ---- accuracy against the thickness measurement's uncertainty ------------------------------------------
+
+SIGMA_SWEEP = (10e-6, 25e-6, 50e-6, 100e-6)  # [m]
+SIGMA_SWEEP_STOP = 7.0  # [s] the runs end once the strip has begun (success needs a stripped length)
+
+
+def accuracy_vs_sigma(scenario, sigmas=SIGMA_SWEEP, n: int = 20, seed: int = 0, controllers: list[str] | None = None,
+                      *, folder: str | Path | None = None, **kwargs) -> pd.DataFrame:
+    """Accuracy of every controller with each stop as the thickness measurement's σ grows: for each σ,
+    the comparison's trials (n cables, seed) with the measured thickness off by N(0, σ) and the
+    supervisor told σ. Returns one row per variant and σ (accuracy with its 95 % Wilson interval);
+    writes accuracy_vs_sigma.csv/.md and a figure into `folder`."""
+    from ..runner import structure_of
+    from ..stats import variant_table
+    from ..sweep import load_spec, sweep
+
+    structure = structure_of(scenario)
+    folder = Path(folder) if folder is not None else Path("results") / f"accuracy_{structure.name}"
+    rows = []
+    for sigma in sigmas:
+        spec, _ = comparison_specs(structure, n, seed, controllers, sigma)
+        spec["overrides"]["simulation.stop"] = SIGMA_SWEEP_STOP
+        spec["title"] += f", thickness measured within sigma = {1e6 * sigma:g} um"
+        result = sweep(load_spec(spec), folder=folder / f"sigma_{1e6 * sigma:g}um", **kwargs)
+        summary = result.summary
+        table = variant_table(summary[summary.variant.isin(spec["variants"])], [], outcome="success")
+        for _, r in table.iterrows():
+            rows.append({"variant": r.variant, "sigma_um": 1e6 * sigma, "runs": r.runs, "failed_runs": r.failed_runs,
+                         "accuracy_pct": 100 * r.success_rate, "ci95_low_pct": 100 * r.success_ci95_low,
+                         "ci95_high_pct": 100 * r.success_ci95_high})
+    frame = pd.DataFrame(rows)
+    folder.mkdir(parents=True, exist_ok=True)
+    frame.to_csv(folder / "accuracy_vs_sigma.csv", index=False)
+    (folder / "accuracy_vs_sigma.md").write_text(format_sigma_table(frame) + "\n")
+    from ..plots import save
+    from .plots import accuracy_figure
+
+    save({"accuracy_vs_sigma.png": accuracy_figure(frame)}, folder)
+    return frame
+
+
+def format_sigma_table(frame: pd.DataFrame) -> str:
+    """Markdown: one row per controller and stop, one column per σ: accuracy % (95 % CI)."""
+    sigmas = sorted(frame.sigma_um.unique())
+    lines = ["| controller | " + " | ".join(f"σ = {s:g} µm" for s in sigmas) + " |",
+             "|---|" + "---|" * len(sigmas)]
+    for variant in dict.fromkeys(frame.variant):
+        cells = []
+        for sigma in sigmas:
+            r = frame[(frame.variant == variant) & (frame.sigma_um == sigma)].iloc[0]
+            cells.append(f"{r.accuracy_pct:.0f} ({r.ci95_low_pct:.0f}–{r.ci95_high_pct:.0f})")
+        lines.append(f"| {variant} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -305,6 +388,12 @@ def add_command(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the cable draw (default 0)")
     p.add_argument("--controllers", help="comma-separated subset, e.g. rls_impedance,pid_force")
     p.add_argument("-o", "--output", help="output folder (default results/compare_<scenario>)")
+    p.add_argument("--sigma", type=float, default=1e6 * THICKNESS_MEASUREMENT_STD,
+                   help="thickness measurement error, standard deviation in um (default: the standards', 168)")
+    p.add_argument("--stops", help="comma-separated subset of 'depth stop', 'supervisor' (default both, where "
+                   "the scenario measures the thickness)")
+    p.add_argument("--sigma-sweep", metavar="UM,UM,...", help="instead of the table: accuracy of every controller "
+                   "and stop for each of these measurement sigmas in um, e.g. 10,25,50,100")
     add_executor_arguments(p)
     p.set_defaults(func=command)
 
@@ -327,10 +416,25 @@ def command(args) -> int:
             print(f"cosim compare: -n must be at least 1, got {args.n}", file=sys.stderr)
             return 2
         executor = "dask" if args.dask else (args.executor or "pool")
-        comparison = compare(args.scenario, n=args.n, seed=args.seed, controllers=controllers, executor=executor,
-                             workers=args.workers, address=args.dask, folder=args.output, resume=args.resume,
-                             overwrite=args.overwrite, retry_failed=args.retry_failed,
-                             progress=False if args.quiet else "auto")
+        stops = [stop.strip() for stop in args.stops.split(",")] if args.stops else None
+        for stop in stops or []:
+            if stop not in STOPS:
+                print(f"cosim compare: unknown stop '{stop}'; the stops are {list(STOPS)}", file=sys.stderr)
+                return 2
+        kwargs = dict(executor=executor, workers=args.workers, address=args.dask, resume=args.resume,
+                      overwrite=args.overwrite, retry_failed=args.retry_failed, progress=False if args.quiet else "auto")
+        if args.sigma_sweep:
+            try:
+                sigmas = [1e-6 * float(value) for value in args.sigma_sweep.split(",")]
+            except ValueError:
+                print(f"cosim compare: --sigma-sweep takes numbers in um, got {args.sigma_sweep!r}", file=sys.stderr)
+                return 2
+            frame = accuracy_vs_sigma(args.scenario, sigmas, n=args.n, seed=args.seed, controllers=controllers,
+                                      folder=args.output, **kwargs)
+            print(format_sigma_table(frame))
+            return 0 if frame.failed_runs.sum() == 0 else 1
+        comparison = compare(args.scenario, n=args.n, seed=args.seed, controllers=controllers, folder=args.output,
+                             sigma=1e-6 * args.sigma, stops=stops, **kwargs)
     except (ScenarioError, SweepError) as exc:
         print(f"cosim compare: error: {exc}", file=sys.stderr)
         return 2

@@ -1,0 +1,135 @@
+"""The identification-based stop: a supervisor any force controller can run instead of the depth stop.
+
+The depth stop holds the feed where the *blade* reaches the measured insulation thickness less a
+margin. That is two errors at once: the thickness measurement's (σ, the cable standards' eccentricity
+and conductor tolerances: :func:`cosim.wirestripper.study.thickness_measurement_std`), and the blade's
+lead over the groove it cuts — the elastic indentation and the drive's deflection under the cut
+force, F_cut/k, some 25 µm on the nominal cable, which the depth stop counts as cut.
+
+The supervisor identifies the groove instead, and stops on a condition over its estimate of the
+residue (the insulation left under the blade):
+
+1. **cut** with the controller's own force law to a conservative depth, the measured thickness less
+   ``confidence_z`` σ and the residue target (surely not through), while estimating the force the
+   cut runs at, F̂_cut (the running mean of the force while the blade advances, past the dent);
+2. **probe**: unload below F_cut (to ``probe_low`` F̂_cut: the cut freezes, the contact is elastic)
+   and reload at ``probe_speed`` to ``probe_high`` F̂_cut, fitting f = k (x − x_g) by least squares
+   over the reload — the local stiffness k and the groove bottom x_g;
+3. **estimate** the residue ρ̂ = t_measured − (x_g − surface) and its upper bound ρ̂ + z σ;
+4. if the bound is within ``residue_target``: **done** (the feed holds, the strip may begin); else
+   **place** the blade by position (at ``place_speed``) where the groove will reach the depth that
+   brings the bound to the target — the groove depth wanted plus F̂_cut/k, the blade's lead while it
+   cuts — and probe again (3 → 2).
+
+At any time a force above (1 + ``conductor_margin``) F̂_cut means the blade no longer cuts: it is on
+the strands (the insulation was thinner than the bound assumed); the cut is through, and done.
+
+Everything here is identification on the controller's own measurements (encoder position, load cell);
+the supervisor knows the measured thickness and its σ, nothing of the plant.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+CUT, UNLOAD, PROBE, PLACE, DONE = 1.0, 2.0, 3.0, 4.0, 5.0
+FORCE, POSITION, STOP = "force", "position", "stop"
+
+
+class Command(NamedTuple):
+    """What the controller does this sample: run its force law, track a position, or stop."""
+
+    mode: str  # FORCE, POSITION or STOP
+    target: float = math.nan  # [m] POSITION: where the command moves to
+    speed: float = math.nan  # [m/s] ... at most this fast
+
+
+class StopSupervisor:
+    """The state machine of the module docstring; :meth:`step` once per control sample."""
+
+    MIN_PROBE_SAMPLES = 4  # a line through fewer reload samples is not a fit
+    MAX_PROBES = 6
+    DENT_DEPTH = 150e-6  # [m] the cut force is estimated past the wedge's dent (p_cut ~ 50-150 um)
+
+    def __init__(self, surface: float, thickness: float, uncertainty: float, *, target: float = 25e-6,
+                 z: float = 2.0, probe_low: float = 0.3, probe_high: float = 0.8, probe_speed: float = 0.5e-3,
+                 place_speed: float = 1e-3, conductor_margin: float = 0.5, place_tolerance: float = 2e-6):
+        self.surface, self.thickness, self.uncertainty = surface, thickness, uncertainty
+        self.target, self.z = target, z
+        self.probe_low, self.probe_high = probe_low, probe_high
+        self.probe_speed, self.place_speed = probe_speed, place_speed
+        self.conductor_margin, self.place_tolerance = conductor_margin, place_tolerance
+        self.state = CUT
+        self.checkpoint = surface + max(thickness - z * uncertainty - target, 0.0)  # [m] blade position
+        self.cut_force = math.nan  # F̂_cut [N]
+        self._cut_samples = 0
+        self.residue_estimate = math.nan  # ρ̂ [m]
+        self.groove_depth = math.nan  # x_g − surface [m]
+        self.probe_stiffness = math.nan  # k [N/m]
+        self.probes = 0
+        self.stopped_at_conductor = False
+        self._last_x = None
+        self._xs: list[float] = []
+        self._fs: list[float] = []
+        self._place_target = math.nan
+
+    @property
+    def upper_bound(self) -> float:
+        """ρ̂ + z σ [m]: the residue is below this with the confidence z stands for."""
+        return self.residue_estimate + self.z * self.uncertainty
+
+    def step(self, x: float, force: float) -> Command:
+        """One sample: x the measured blade position [m], force the measured force [N]."""
+        advanced = self._last_x is not None and x > self._last_x
+        self._last_x = x
+        if self.state == DONE:
+            return Command(STOP)
+        if not math.isnan(self.cut_force) and force > (1.0 + self.conductor_margin) * self.cut_force:
+            # a material that cuts at F̂_cut cannot carry this: the strands
+            self.state, self.stopped_at_conductor, self.residue_estimate = DONE, True, 0.0
+            return Command(STOP)
+        if self.state == CUT:
+            if advanced and x - self.surface > self.DENT_DEPTH:
+                self._cut_samples += 1
+                self.cut_force = force if self._cut_samples == 1 else (
+                    self.cut_force + (force - self.cut_force) / min(self._cut_samples, 200))
+            if x < self.checkpoint or math.isnan(self.cut_force):
+                return Command(FORCE)
+            self.state = UNLOAD
+        if self.state == PLACE:
+            if x < self._place_target - 0.1e-6:
+                return Command(POSITION, self._place_target, self.place_speed)
+            self.state = UNLOAD
+        if self.state == UNLOAD:
+            if force > self.probe_low * self.cut_force:
+                return Command(POSITION, -math.inf, self.probe_speed)
+            self.state, self._xs, self._fs = PROBE, [], []
+        # PROBE: reload elastically, below the cut force, recording the line f = k (x − x_g)
+        if force < self.probe_high * self.cut_force:
+            if force >= self.probe_low * self.cut_force:
+                self._xs.append(x)
+                self._fs.append(force)
+            return Command(POSITION, math.inf, self.probe_speed)
+        return self._evaluate_probe(x)
+
+    def _evaluate_probe(self, x: float) -> Command:
+        self.probes += 1
+        if len(self._xs) >= self.MIN_PROBE_SAMPLES:
+            slope, intercept = np.polyfit(np.array(self._xs), np.array(self._fs), 1)
+            if slope > 0:
+                self.probe_stiffness = float(slope)
+                self.groove_depth = float(-intercept / slope) - self.surface
+                self.residue_estimate = self.thickness - self.groove_depth
+        if math.isnan(self.residue_estimate) and self.probes < self.MAX_PROBES:
+            self.state = UNLOAD  # no fit (too few samples on the reload): probe again
+            return Command(POSITION, -math.inf, self.probe_speed)
+        if self.upper_bound <= self.target + self.place_tolerance or self.probes >= self.MAX_PROBES:
+            self.state = DONE
+            return Command(STOP)
+        wanted = self.groove_depth + (self.upper_bound - self.target)
+        self._place_target = self.surface + wanted + self.cut_force / self.probe_stiffness
+        self.state = PLACE
+        return Command(POSITION, self._place_target, self.place_speed)

@@ -1,0 +1,97 @@
+"""The identification-based stop (cosim/wirestripper/supervisor.py) against an environment written out
+here: a spring in series with a cut that runs at a threshold force, down to a conductor that does not
+cut, under an ideal position servo. Its probes must find the groove exactly (the environment is the
+linear spring the fit assumes), and its stop must follow from the residue bound it states."""
+
+from __future__ import annotations
+
+import pytest
+
+from cosim.wirestripper.supervisor import DONE, FORCE, POSITION, STOP, StopSupervisor
+
+DT = 1e-3
+K, F_CUT = 8e5, 20.0
+SURFACE = 1.0e-3
+SIGMA = 50e-6
+
+
+class CutEnvironment:
+    """Groove bottom g behind the blade: f = K (x − g) >= 0; past F_CUT the groove follows the blade
+    (x − F_CUT/K), never deeper than the conductor at SURFACE + thickness (the strands do not cut)."""
+
+    def __init__(self, thickness: float):
+        self.conductor = SURFACE + thickness
+        self.groove = SURFACE
+
+    def force(self, x: float) -> float:
+        if K * (x - self.groove) > F_CUT:
+            self.groove = min(x - F_CUT / K, self.conductor)
+        return max(K * (x - self.groove), 0.0)
+
+    @property
+    def residue(self) -> float:
+        return self.conductor - self.groove
+
+
+def operate(thickness_true: float, thickness_measured: float, cut_speed: float = 5e-3, **options):
+    """Run the supervisor on the environment until it stops: the blade advances at cut_speed while the
+    force law runs (FORCE) and follows the position commands exactly (POSITION). Returns the supervisor,
+    the environment, the force at the stop and the groove depths the probes saw (true, estimated)."""
+    environment = CutEnvironment(thickness_true)
+    supervisor = StopSupervisor(SURFACE, thickness_measured, SIGMA, **options)
+    x, force, probes = SURFACE, 0.0, []
+    for _ in range(200_000):
+        force = environment.force(x)
+        before = supervisor.probes
+        command = supervisor.step(x, force)
+        if supervisor.probes > before and supervisor.groove_depth == supervisor.groove_depth:
+            probes.append((environment.groove - SURFACE, supervisor.groove_depth))
+        if command.mode == STOP:
+            return supervisor, environment, force, probes
+        if command.mode == FORCE:
+            x += cut_speed * DT
+        else:
+            assert command.mode == POSITION
+            step = command.speed * DT
+            x += max(-step, min(step, command.target - x))
+    raise AssertionError("the supervisor never stopped")
+
+
+def test_the_probe_finds_the_groove_of_a_linear_spring_exactly():
+    supervisor, environment, _, probes = operate(3.3e-3 + 3 * SIGMA, 3.3e-3)
+    assert len(probes) >= 2
+    for true_depth, estimate in probes:
+        assert estimate == pytest.approx(true_depth, abs=1e-9)
+    assert supervisor.probe_stiffness == pytest.approx(K, rel=1e-9)
+    assert supervisor.cut_force == pytest.approx(F_CUT, rel=1e-9)
+
+
+@pytest.mark.parametrize("excess_sigmas", [2.5, 3.0])
+def test_a_thicker_insulation_than_measured_stops_where_the_bound_says(excess_sigmas):
+    """The bound ρ̂ + z σ reaches the target at the groove depth t_measured + z σ − target, so a cable
+    thicker than that by δ keeps the residue target + δ — the tail the bound's z leaves (2.3 % at z = 2)."""
+    measured = 3.3e-3
+    supervisor, environment, _, _ = operate(measured + excess_sigmas * SIGMA, measured)
+    assert supervisor.state == DONE and not supervisor.stopped_at_conductor
+    assert supervisor.upper_bound <= supervisor.target + supervisor.place_tolerance
+    expected = (excess_sigmas - supervisor.z) * SIGMA + supervisor.target
+    assert environment.residue == pytest.approx(expected, abs=supervisor.place_tolerance + 0.2e-6)
+
+
+@pytest.mark.parametrize("shortfall_sigmas", [-1.5, 0.0, 1.0])
+def test_a_thinner_insulation_ends_at_the_conductor(shortfall_sigmas):
+    """Within the bound the cut goes through: the blade meets the strands, the force climbs past the
+    identified cut force by the margin, and the supervisor stops there — residue zero, the force at the
+    stop no more than one sample's climb above (1 + margin) F̂_cut."""
+    measured = 3.3e-3
+    supervisor, environment, force, _ = operate(measured + shortfall_sigmas * SIGMA, measured)
+    assert supervisor.stopped_at_conductor and environment.residue == 0.0
+    limit = (1 + supervisor.conductor_margin) * F_CUT
+    assert limit < force <= limit + K * supervisor.place_speed * DT + 1e-9
+
+
+def test_a_conductor_before_the_first_checkpoint_stops_the_force_law():
+    """An insulation far thinner than measured: the strands are met while the force law still cuts."""
+    supervisor, environment, force, probes = operate(2.0e-3, 3.3e-3)
+    assert supervisor.stopped_at_conductor and not probes and environment.residue == 0.0
+    assert force > (1 + supervisor.conductor_margin) * F_CUT

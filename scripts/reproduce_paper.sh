@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Regenerates docs/paper/: the tables and figures shown in the README's "Reproducing the paper".
-# Every number in docs/paper/ comes from this script's runs. `cosim compare` runs each comparison as a
+# Every number in docs/paper/ comes from this script's runs, with the controllers' equal-tuning
+# defaults (cosim/wirestripper/tuned_gains.toml; `cosim tune` regenerates those, ~6 minutes). `cosim compare` runs each comparison as a
 # sweep on a process pool of all cores (--workers/-j, or --dask, to choose otherwise).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -14,6 +15,11 @@ for s in constant_force_stiffness_jump sine_force_stiffness_jump ramp_force_stif
     cp "results/paper/$s/rls_vs_general.png" "$out/${s}_rls_vs_general.png"
     cp "results/paper/$s/comparison_force.png" "$out/${s}_all_controllers.png"
 done
+cp results/paper/full_operation/comparison_force_supervisor.png "$out/full_operation_supervisor.png"
+# accuracy against the thickness measurement's uncertainty, every controller with each stop
+"$COSIM" compare scenarios/full_operation.toml -n "$N" -q --overwrite --sigma-sweep 10,25,50,100 \
+    -o results/paper/accuracy_vs_sigma > /dev/null
+cp results/paper/accuracy_vs_sigma/accuracy_vs_sigma.md results/paper/accuracy_vs_sigma/accuracy_vs_sigma.png "$out/"
 "$COSIM" run scenarios/full_operation.toml --plot -o results/paper/full_operation_run > "$out/full_operation_run.txt"
 cp results/paper/full_operation_run/position.png "$out/full_operation_position.png"
 echo "wrote $out/"

@@ -305,7 +305,16 @@ def test_the_identifier_finds_stiffness_rest_position_and_threshold_of_a_cutting
                            1.514e-3 + np.linspace(1e-6, 9e-6, 9)])  # reloading, below the threshold
     forces, rests = jenkin_environment(path, k, 1.0e-3, threshold)
     identifier = EnvironmentIdentifier(7.7e5, 1.0e-3)
-    regimes = [identifier.update(float(x), float(f), 0.05) for x, f in zip(path, forces)]
+    regimes, models = [], []
+    for x, f in zip(path, forces):
+        regimes.append(identifier.update(float(x), float(f), 0.05))
+        models.append((identifier.rest_position, identifier.stiffness, identifier.f_yield))
+    # through the cut the rest position follows the groove by the flow rule, x − f̂_yield/k̂: the true
+    # groove within k̂'s error then on the 25 um indentation (2 % low through the cut: the straddling
+    # period's clipped share, undone by the unloading that follows)
+    rest, stiffness, threshold = models[136]
+    assert rest == pytest.approx(path[136] - threshold / stiffness, abs=1e-12)
+    assert rest == pytest.approx(rests[136], abs=0.6e-6) and stiffness == pytest.approx(k, rel=0.025)
     # within 0.5 %: the one period straddling the onset of the cut moves k̂ by its clipped 3 sigma share
     assert identifier.stiffness == pytest.approx(k, rel=5e-3)
     assert identifier.f_yield == pytest.approx(threshold, rel=1e-3)  # (the straddling period again)

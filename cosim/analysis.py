@@ -61,7 +61,9 @@ class Analysis:
         self.structure = structure
         self.signals: dict[str, str] = dict(structure.analysis.signals)
 
-    def metrics(self, frame) -> dict:
+    def metrics(self, frame, fired_events=()) -> dict:
+        """Metrics of a run's frame; `fired_events`: the run's condition events that fired (the dicts
+        of Execution.fired_log), whose times only the run knows."""
         raise NotImplementedError
 
     def figures(self, frame, title: str = "") -> dict:
@@ -103,7 +105,7 @@ class GenericAnalysis(Analysis):
                 outputs.append(column)
         return outputs
 
-    def metrics(self, frame) -> dict:
+    def metrics(self, frame, fired_events=()) -> dict:
         out: dict[str, float] = {}
         if len(frame) == 0:
             return out

@@ -4,7 +4,9 @@ A condition is a Python-syntax expression over the scenario's variables (``compo
 the time ``time`` [s], numbers, arithmetic (+ − * / and unary −), comparisons (< <= > >= == !=,
 chained), ``and`` / ``or`` / ``not`` and the functions ``abs``, ``min`` and ``max``; nothing else
 is accepted (no attribute access beyond the reference, no calls beyond those three, no names but
-``time``). :func:`parse` checks the text and lists its references; :meth:`Condition.bind` compiles
+``time``), and the whole must be a comparison or a logical combination of comparisons. It is
+evaluated in numpy arithmetic: a division by zero gives inf or nan, and any comparison with nan is
+false (a value not yet defined holds no condition). :func:`parse` checks the text and lists its references; :meth:`Condition.bind` compiles
 it once into a function of the master's staging row (the recorded values), so that checking it at a
 macro-step boundary costs one call.
 """
@@ -14,6 +16,8 @@ from __future__ import annotations
 import ast
 from dataclasses import dataclass
 from typing import Callable
+
+import numpy as np
 
 FUNCTIONS = {"abs": abs, "min": min, "max": max}
 _ALLOWED = (ast.Expression, ast.BoolOp, ast.And, ast.Or, ast.UnaryOp, ast.Not, ast.USub, ast.UAdd, ast.BinOp,
@@ -46,7 +50,13 @@ class Condition:
             body=tree.body))
         code = compile(ast.fix_missing_locations(function_tree), f"<when {self.text!r}>", "eval")
         function = eval(code, {"__builtins__": {}, "_values": values, **FUNCTIONS})  # noqa: S307 - checked tree
-        return lambda time: bool(function(time))
+
+        def holds(time: float) -> bool:
+            # numpy arithmetic: a division by zero gives inf or nan, and a comparison with nan is false
+            with np.errstate(all="ignore"):
+                return bool(function(np.float64(time)))
+
+        return holds
 
 
 def _reference(node: ast.Attribute) -> str:
@@ -55,14 +65,36 @@ def _reference(node: ast.Attribute) -> str:
     raise ConditionError(f"'{ast.unparse(node)}' is not a 'component.variable' reference")
 
 
+MAX_LENGTH = 1000  # characters: a condition is a line, not a program (and the parser's recursion is bounded)
+MAX_DEPTH = 60  # levels of the syntax tree (compiling it recurses once per level)
+ARGUMENTS = {"abs": (1, 1), "min": (2, 99), "max": (2, 99)}
+TRUTH = (ast.Compare, ast.BoolOp)  # what a condition's top level must be (or `not` of one)
+
+
 def parse(text) -> Condition:
     """Check `text` and return its Condition; ConditionError says what is not accepted."""
     if not isinstance(text, str) or not text.strip():
         raise ConditionError(f"expected an expression such as \"mass.x < 0\", got {text!r}")
+    if len(text) > MAX_LENGTH:
+        raise ConditionError(f"a condition of {len(text)} characters: at most {MAX_LENGTH}")
     try:
         tree = ast.parse(text.strip(), mode="eval")
     except SyntaxError as exc:
         raise ConditionError(f"not an expression: {exc.msg} in {text!r}") from None
+    except (RecursionError, MemoryError):
+        raise ConditionError(f"an expression nested too deeply: {text[:60]!r}...") from None
+    depth, stack = 0, [(tree, 1)]
+    while stack:  # iterative: the tree may be deeper than the recursion a visitor would need
+        node, level = stack.pop()
+        depth = max(depth, level)
+        stack.extend((child, level + 1) for child in ast.iter_child_nodes(node))
+    if depth > MAX_DEPTH:
+        raise ConditionError(f"an expression nested {depth} deep: at most {MAX_DEPTH}")
+    top = tree.body
+    while isinstance(top, ast.UnaryOp) and isinstance(top.op, ast.Not):
+        top = top.operand
+    if not isinstance(top, TRUTH):
+        raise ConditionError(f"{text!r} is a value, not a condition: compare it (e.g. '{text.strip()} > 0')")
     references: list[str] = []
     # names that are part of a reference or a call are checked there
     inner = {id(node.value) for node in ast.walk(tree) if isinstance(node, ast.Attribute)}
@@ -83,6 +115,10 @@ def parse(text) -> Condition:
         elif isinstance(node, ast.Call):
             if not (isinstance(node.func, ast.Name) and node.func.id in FUNCTIONS) or node.keywords:
                 raise ConditionError(f"'{ast.unparse(node)}': the only functions are abs, min and max")
+            low, high = ARGUMENTS[node.func.id]
+            if not low <= len(node.args) <= high or any(isinstance(a, ast.Starred) for a in node.args):
+                wanted = "one argument" if high == 1 else "two or more arguments"
+                raise ConditionError(f"'{ast.unparse(node)}': {node.func.id} takes {wanted}")
         elif isinstance(node, ast.Constant):
             if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
                 raise ConditionError(f"'{ast.unparse(node)}' is not a number")

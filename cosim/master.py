@@ -528,7 +528,10 @@ class Execution:
         for record, multiple in self._multirate_recorders:
             if k % multiple == 0:
                 record()
-        held = [j for j in self._watching if self._conditions[j](t)]
+        try:
+            held = [j for j in self._watching if self._conditions[j](t)]
+        except Exception as exc:  # checked when read; what remains is the values', e.g. an overflow
+            raise ComponentError("events", t, "a condition that cannot be evaluated", str(exc)) from exc
         if not held:
             return
         H = self.settings.step

@@ -102,7 +102,7 @@ def run(scenario: str | Path | dict | Scenario | SystemStructure, overrides: dic
             fired = execution.fired_log()
         finally:
             execution.close()
-    result = Result(frame=frame, metrics=analysis_of(structure).metrics(frame), structure=structure, status=status,
+    result = Result(frame=frame, metrics=analysis_of(structure).metrics(frame, fired), structure=structure, status=status,
                     error=error,
                     wall_time=wall, warnings=list(structure.warnings), folder=folder, fired_events=fired)
     if write_files:

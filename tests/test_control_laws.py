@@ -512,3 +512,50 @@ def test_rls_ignores_a_force_at_its_threshold():
     driven.sample(2.1, 1.0e-3 + 2.1 / 8e5)  # above it: an update of the rest position
     driven.sample(3.0, 1.0e-3 + 3.0 / 8e5)  # and, the blade having moved, of the stiffness
     assert driven.value("k_env_estimate") != estimate
+
+
+def test_eq10_with_the_identified_environment_sample_by_sample():
+    """The RLS controller on a spring, its servo following the command exactly: every sample,
+    x_r = f_r/k̂ + x̂_e with the published estimates (Eq. 10), x_d = x_r + x_f, and x_f the implicit
+    Euler step of the scheduled impedance filter after the bumpless shift — when an estimate changes,
+    x_f moves by the opposite of the step it made in x_r (here no flow: the spring never yields)."""
+    from conftest import hand_set
+
+    gains = {key.split(".", 1)[1]: value for key, value in hand_set("rls_impedance").items()}
+    driven = Driven("rls_impedance", identification_period=DT, **gains)
+    k_spring, rest = 8e5, 20e-6  # the command starts at the blade's 0: 10 samples of approach at 2 mm/s
+    p = {n: driven.value(n) for n in ("m_impedance", "b_impedance", "k_impedance", "k_env_initial", "k_env_min",
+                                       "k_env_max")}
+    x = 0.0
+    rows = []
+    for _ in range(400):
+        driven.sample(max(k_spring * (x - rest), 0.0), x)
+        rows.append({n: driven.value(n) for n in ("phase", "k_env_estimate", "surface_estimate", "x_r", "x_f", "x_d",
+                                                   "f_measured")})
+        rows[-1]["saturated"] = bool(getattr(driven.block.loop, "saturated", False))
+        rows[-1]["loop_error"] = driven.block.loop.last_error
+        x = rows[-1]["x_d"]  # the servo follows
+    force_control = [r for r in rows if r["phase"] == FORCE_CONTROL]
+    assert len(force_control) > 300
+    changes = 0
+    # the contact sample: the filter starts where the command was (x_f = x_d before − x_r), at rest, and steps once
+    before = rows[rows.index(force_control[0]) - 1]
+    v_f = (force_control[0]["x_f"] - (before["x_d"] - force_control[0]["x_r"])) / DT
+    for previous, row in zip(force_control, force_control[1:]):
+        k_env = min(max(row["k_env_estimate"], p["k_env_min"]), p["k_env_max"])
+        k_before = min(max(previous["k_env_estimate"], p["k_env_min"]), p["k_env_max"])
+        assert row["x_r"] == pytest.approx(F_REF / k_env + row["surface_estimate"], rel=1e-15, abs=1e-18)
+        assert row["x_d"] == pytest.approx(row["x_r"] + row["x_f"], rel=1e-15, abs=1e-18)
+        shift = F_REF / k_env - F_REF / k_before + row["surface_estimate"] - previous["surface_estimate"]
+        changes += shift != 0.0
+        scale = k_env / p["k_env_initial"]
+        m, b, k = scale * p["m_impedance"], scale * p["b_impedance"], scale * p["k_impedance"]
+        x_f = previous["x_f"] - shift
+        held = previous["saturated"] and (v_f > 0) == (previous["loop_error"] > 0)  # the anti-wind-up guard
+        if not held:
+            v_f = (m * v_f + DT * (F_REF - row["f_measured"] - k * x_f)) / (m + DT * b + DT * DT * k)
+            x_f += DT * v_f
+        assert row["x_f"] == pytest.approx(x_f, rel=1e-9, abs=1e-15)
+    assert changes > 10  # the estimates moved, and the shifts were checked
+    assert force_control[-1]["k_env_estimate"] == pytest.approx(k_spring, rel=0.01)
+    assert abs(force_control[-1]["f_measured"] - F_REF) < 0.05 * F_REF

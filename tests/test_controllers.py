@@ -211,19 +211,23 @@ def test_the_supervisor_identifies_the_groove_and_stops_within_the_residue_bound
     assert m["residue_m"] <= 50e-6 and m["conductor_damage_m"] <= 10e-6 and m["success"] == 1.0
 
 
-def test_rls_identification_under_half_a_newton_of_noise():
+@pytest.mark.parametrize("environment", ["linear spring", "physical cable"])
+def test_rls_identification_under_half_a_newton_of_noise(environment):
     """Constant force with the tenfold jump under 0.5 N of load-cell noise (first contact at 5 σ):
     the variance-driven forgetting stays at or above 0.99 in steady state before and after the jump,
-    and the estimate is the stiffness the encoder sees."""
-    result = cosim.run(on_linear_spring(with_block(JUMP, "rls_impedance")),
-                       {"gear.nut_play": 0.0, "controller.k_env_initial": 1e5, "controller.sensor_noise": 0.5,
-                        "controller.contact_force": 2.5,
-                        "record.variables": ["cable.*", "controller.*", "gear.axial_stiffness"]}, write_files=False)
-    frame = result.frame
+    on the linear spring and on the physical cable (whose dent, elastic-plastic, is not the model's
+    spring); on the spring the estimate is the stiffness the encoder sees."""
+    text = with_block(JUMP, "rls_impedance")
+    overrides = {"controller.sensor_noise": 0.5, "controller.contact_force": 2.5,
+                 "record.variables": ["cable.*", "controller.*", "gear.axial_stiffness"]}
+    if environment == "linear spring":
+        text = on_linear_spring(text)
+        overrides.update({"gear.nut_play": 0.0, "controller.k_env_initial": 1e5})
+    frame = cosim.run(text, overrides, write_files=False).frame
     for t0, t1 in ((1.5, 1.99), (3.0, 4.0)):
-        assert frame["controller.forgetting_factor"].loc[t0:t1].median() >= 0.99
-        assert frame["controller.forgetting_factor"].loc[t0:t1].min() >= 0.98
-        assert frame["controller.k_env_estimate"].loc[t1] == pytest.approx(seen_stiffness(frame, t1), rel=0.05)
+        assert frame["controller.forgetting_factor"].loc[t0:t1].min() >= 0.99
+        if environment == "linear spring":
+            assert frame["controller.k_env_estimate"].loc[t1] == pytest.approx(seen_stiffness(frame, t1), rel=0.05)
 
 
 def test_the_stop_rule_fires_in_the_constant_force_scenario():

@@ -67,3 +67,17 @@ def test_cut_ripple_jitter_and_voltage_reversals():
     assert out["voltage_reversals_per_s"] == pytest.approx(19 / (n * DT), rel=1e-12)
     steady = metrics.compute(frame(force, 80.0, voltage=np.full(n, 12.0), cut=cut), SIGNALS)
     assert steady["voltage_reversals_per_s"] == 0.0
+
+
+def test_ripple_and_jitter_of_known_signals():
+    """A slow 1 N sinusoid while the cut advances: ripple 1/sqrt(2), jitter ~ its tiny step; a force
+    alternating ±0.3 N sample by sample: ripple 0.3, jitter 0.6."""
+    n = 2000
+    cut = np.arange(n) * 1e-6
+    t = np.arange(n) * DT
+    slow = metrics.compute(frame(20.0 + np.sin(2 * np.pi * 5 * t), 80.0, cut=cut), SIGNALS)
+    assert slow["cut_force_ripple_N"] == pytest.approx(1 / np.sqrt(2), rel=1e-3)
+    assert slow["cut_force_jitter_N"] == pytest.approx(2 * np.pi * 5 * DT / np.sqrt(2), rel=1e-2)
+    alternating = metrics.compute(frame(20.0 + 0.3 * (-1.0) ** np.arange(n), 80.0, cut=cut), SIGNALS)
+    assert alternating["cut_force_ripple_N"] == pytest.approx(0.3, rel=1e-6)  # (an odd count of samples)
+    assert alternating["cut_force_jitter_N"] == pytest.approx(0.6, rel=1e-6)

@@ -129,6 +129,17 @@ def test_event_checks(tmp_path):
     assert "connected from gear.x" in str(err)
 
 
+def test_a_condition_in_numpy_arithmetic_neither_crashes_nor_fires_on_nan(tmp_path):
+    """1/time at t = 0 is inf (no ZeroDivisionError), and a comparison with a value that is nan (the
+    supervisor's estimates before it runs) is false."""
+    base = DEFAULT.replace("stop = 2.0", "stop = 0.01")
+    events = ('\n[[events]]\nwhen = "1 / time > 2"\nset = "cable.stiffness_scale"\nvalue = 2.0\n'
+              '\n[[events]]\nwhen = "cable.f / 0 < 0"\nset = "cable.stiffness_scale"\nvalue = 3.0\n')
+    result = cosim.run(write(tmp_path, base + events), write_files=False)
+    assert [e["set"] for e in result.fired_events] == ["cable.stiffness_scale"]  # 0/0 is nan: no event
+    assert result.fired_events[0]["held_s"] == 0.0
+
+
 @pytest.mark.parametrize("table, key, expected", [
     ('when = "cable.f > 1"\ntime = 0.05', "events[0]", "either 'time'"),
     ('value_missing = 1', "events[0].value_missing", "unknown key"),
@@ -136,9 +147,13 @@ def test_event_checks(tmp_path):
     ('when = "cabel.f > 1"', "events[0].when", "unknown component 'cabel'"),
     ('when = "f > 1"', "events[0].when", "unknown name 'f'"),
     ('when = "cable.f >"', "events[0].when", "not an expression"),
-    ('when = "__import__(\'os\').system(\'true\')"', "events[0].when", "the only functions are abs, min and max"),
+    ('when = "__import__(\'os\').system(\'true\') > 0"', "events[0].when", "the only functions are abs, min and max"),
     ('when = "cable.f[0] > 1"', "events[0].when", "is not allowed in a condition"),
     ('when = 3', "events[0].when", "expected an expression"),
+    ('when = "max(cable.f) > 1"', "events[0].when", "max takes two or more arguments"),
+    ('when = "abs(cable.f, 1) > 1"', "events[0].when", "abs takes one argument"),
+    ('when = "cable.f"', "events[0].when", "is a value, not a condition"),
+    ('when = "' + "-" * 80 + 'cable.f > 1"', "events[0].when", "nested"),
     ('when = "cable.f > 1"\ndelay = -1.0', "events[0].delay", "expected a number >= 0.0"),
     ('time = 0.05\ndelay = 1.0', "events[0].delay", "belongs to a condition event"),
 ])

@@ -42,11 +42,21 @@ def test_the_tuned_gains_are_the_controllers_defaults():
     assert set(gains) == set(controller_names())  # every controller went through the procedure
     for controller, values in gains.items():
         assert set(values) == set(tuning.TUNING_SPACE[controller])
-        tuned = {spec.name: spec.start for spec in BLOCKS[controller].declared_variables()}
-        hand = {spec.name: spec.start for spec in BLOCKS[controller].declared_variables(tuned=False)}
+        cls = BLOCKS[controller]
+        tuned = {spec.name: spec.start for spec in cls.declared_variables()}
+        # the source's own parameter tables, read apart from declared_variables
+        source = {spec.name: spec.start for spec in [*cls.COMMON, *cls.VARIABLES]}
         for name, value in values.items():
             assert tuned[name] == value and math.isfinite(value)
-        assert hand == {**hand, **tuning.hand_defaults(controller)}
+            assert tuning.hand_defaults(controller)[name] == source[name]
+        untuned = {name: start for name, start in tuned.items() if name not in values}
+        assert untuned == {name: source[name] for name in untuned}  # nothing else changed
+
+    class Mine(BLOCKS["rls_impedance"]):  # a user's subclass: not what was tuned
+        pass
+
+    own = {spec.name: spec.start for spec in Mine.declared_variables()}
+    assert own["m_impedance"] == {s.name: s.start for s in [*Mine.COMMON, *Mine.VARIABLES]}["m_impedance"]
 
 
 def test_the_procedure_picks_the_candidate_of_least_mean_objective(tmp_path):

@@ -46,13 +46,17 @@ class StrippingAnalysis(Analysis):
     KEY_METRICS = ("success", "force_rmse_N", "conductor_damage_m", "efficiency_m_per_min")
     OUTCOME = "success"
 
-    def context(self) -> dict:
+    def context(self, fired_events=()) -> dict:
         """What the frame alone does not carry: the stiffness-jump times and whether the run is a
-        stripping operation (cutting on and the blade rotating at some time), from the structure."""
+        stripping operation (cutting on and the blade rotating at some time), from the structure and
+        the condition events that fired (their times are the run's)."""
         structure, signals = self.structure, self.signals
-        # (a condition event's time is known only once it ran: nan here, left out)
-        jump_times = sorted({t for t, _ in structure.value_changes(signals["stiffness_scale"]) if t == t}) \
-            if "stiffness_scale" in signals else []
+        jump_times = []
+        if "stiffness_scale" in signals:
+            jump_times = [t for t, _ in structure.value_changes(signals["stiffness_scale"]) if t == t]
+            jump_times += [e["applied_s"] for e in fired_events
+                           if e.get("set") == signals["stiffness_scale"] and e.get("applied_s") is not None]
+            jump_times = sorted(set(jump_times))
         stripping = None  # success and efficiency mean something only for an operation that cuts and strips
         if "cutting" in signals:
             cutting = bool(structure.start_value(signals["cutting"]))
@@ -63,8 +67,8 @@ class StrippingAnalysis(Analysis):
             stripping = cutting and any(r > 0 for r in rotation)
         return {"jump_times": jump_times, "cutting": stripping}
 
-    def metrics(self, frame) -> dict:
-        return _metrics.compute(frame, self.signals, **self.context())
+    def metrics(self, frame, fired_events=()) -> dict:
+        return _metrics.compute(frame, self.signals, **self.context(fired_events))
 
     def figures(self, frame, title: str = "") -> dict:
         return run_figures(frame, self.signals, title)

@@ -131,7 +131,7 @@ class ForceController(PythonBlock):
         parameter("k_env_initial", 7.7e5, "N/m", "initial (general impedance: fixed) environment stiffness k̂_env, "
                   "and the one that locates the surface at first contact: the nominal cable's uncut insulation under "
                   "the tip (CablePlant.k_insulation 8.8e5 N/m) in series with the drive's axial chain "
-                  "(GearTrain.axial_stiffness 6.0e6 N/m), what the encoder sees at first contact", min=0.0),
+                  "(GearTrain.axial_stiffness 6.0e6 N/m), what the encoder sees at first contact", min=1.0),
         parameter("insulation_thickness_measured", 0.0, "m", "insulation thickness from the stripper's diameter "
                   "measurement ((outer − conductor diameter)/2); 0 = unknown, no depth stop", min=0.0),
         parameter("stop_margin", 25e-6, "m", "the feed holds this far short of the measured thickness: half "
@@ -168,7 +168,10 @@ class ForceController(PythonBlock):
         """The variables; with `tuned`, the gains of the last equal tuning (cosim/wirestripper/
         tuned_gains.toml, written by `cosim tune`) as their defaults."""
         specs = super().declared_variables()
-        gains = _tuned_gains().get(cls.block_name, {}) if tuned else {}
+        from ..blocks import BLOCKS
+
+        # the gains were tuned for the registered block itself, not for a user's subclass of it
+        gains = _tuned_gains().get(cls.block_name, {}) if tuned and BLOCKS.get(cls.block_name) is cls else {}
         return [replace(spec, start=gains[spec.name], description=f"{spec.description} [default: equal tuning, "
                         f"cosim tune; hand-set {spec.start:g}]") if spec.name in gains else spec for spec in specs]
 
@@ -227,7 +230,7 @@ class ForceController(PythonBlock):
             phase = FORCE_CONTROL
             v[self.i_surface_at_contact] = v[self.i_x] - f / v[self.i_k_env_initial]
             self.on_contact(time, f)
-            if v[self.i_supervise] >= 0.5 and v[self.i_insulation_thickness_measured] > 0:
+            if v[self.i_supervise] >= 0.5:  # (without a measured thickness: to the strands)
                 self.supervisor = StopSupervisor(
                     v[self.i_surface_at_contact], v[self.i_insulation_thickness_measured],
                     v[self.i_thickness_uncertainty], target=v[self.i_residue_target], z=v[self.i_confidence_z],
@@ -320,7 +323,8 @@ class ImpedanceController(ForceController):
                   "step over; the rest position's advance by the flow rule passes (Eq. 10 follows the groove)"),
         parameter("identification_period", 5e-3, "s", "RLS updates on the means of x and f over this period "
                   "(the paper's sampling-period average)", min=0.0),
-        parameter("p_initial", 1e12, "(N/m)2", "initial RLS covariance of k̂_env (DESIGN.md prototype)", min=0.0),
+        parameter("p_initial", 1e12, "1/m2", "initial RLS covariance of k̂_env, normalised by the noise "
+                  "(regressor Δx in m; DESIGN.md prototype)", min=0.0),
         parameter("p_rest_initial", 1e6, "1", "initial covariance of the rest position x̂_e, in samples⁻¹ (≫ 1: no prior)", min=0.0),
         parameter("p_yield_initial", 1e4, "N2", "initial covariance of the threshold f̂_yield", min=0.0),
         parameter("memory", 1000.0, "1", "N0 of the variance-driven forgetting: λ = 1 − r/N0 while the error "
@@ -450,6 +454,7 @@ class ImpedanceController(ForceController):
         if time - restart[2] >= v[self.i_restart_window] - 1e-12:
             if not self.identifying and abs(restart[0] / restart[1]) > v[self.i_restart_tolerance] * tolerance:
                 self.identifying = True
+                self.identifier.pause()  # no increment across the time it stood still
                 self._stop = [0.0, 0, time]
             self._restart = [0.0, 0, time]
 

@@ -161,7 +161,7 @@ class EnvironmentIdentifier:
             self.f_yield_max = self.f_yield if math.isnan(self.f_yield_max) else max(self.f_yield_max, self.f_yield)
             # the flow rule: the rest position moves with the blade, never back; the elastic samples
             # that follow average afresh (the old ones describe a surface that is gone)
-            flowed = max(self._rest.theta, x - self.f_yield / k_hat)
+            flowed = max(self._rest.theta, x - self.f_yield / k_hat) if k_hat > 0 else self._rest.theta
             self.flow_advance += flowed - self._rest.theta
             self._rest.theta = flowed
             self._rest.reopen()

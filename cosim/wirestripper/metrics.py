@@ -21,7 +21,7 @@ Key names carry their unit.
 | stability_score | 10 / (1 + σ_e / (0.02 mean f_r)), σ_e the standard deviation of f − f_r over the force-control phase once the force has reached its reference (after contact and after each jump: from the first time abs(f − f_r) ≤ 5 % f_r, at least 0.2 s later): 10 for a steady force, 5 for a 2 % ripple |
 | cut_force_ripple_N | standard deviation of the force while the cut advances (the cut depth grew since the last sample): mostly the material's (its unevenness) |
 | cut_force_jitter_N | standard deviation of the force's change from one sample to the next while the cut advances: what a chattering controller adds (the material's unevenness is slow) |
-| voltage_reversals_per_s | jumps of the voltage from one limit to the other (within 10 % of the largest abs(u) of the run, of either sign) per second of force control: chatter |
+| voltage_reversals_per_s | jumps of the voltage from one extreme to the other (within 10 % of the largest abs(u) in force control, of either sign) per second of force control: chatter |
 | conductor_damage_m, residue_m, stripped_length_m | the cable's outputs at the end |
 | operation_time_s | until the blade is back within 0.1 mm of its start after the release, else the run's length |
 | efficiency_m_per_min | stripped_length / operation_time |
@@ -113,7 +113,7 @@ def compute(frame: pd.DataFrame, signals: dict[str, str], jump_times=(), cutting
             out["cut_force_jitter_N"] = float(np.std(np.diff(force)[advancing[1:]]))
     if voltage is not None and phase is not None and np.any(phase == 1.0):
         u = voltage[phase == 1.0]
-        extreme = 0.9 * float(np.max(np.abs(voltage)))
+        extreme = 0.9 * float(np.max(np.abs(u)))  # of force control's own range (not the retract's)
         sides = np.sign(u[np.abs(u) >= extreme]) if extreme > 0 else np.zeros(0)
         duration = max(float(np.sum(phase == 1.0)) * float(np.median(np.diff(t))), 1e-12)
         out["voltage_reversals_per_s"] = float(np.count_nonzero(np.diff(sides) != 0)) / duration

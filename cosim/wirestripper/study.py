@@ -50,6 +50,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 REFERENCE_CONTROLLER = "rls_impedance"
@@ -256,6 +257,9 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
     variants = list(dict.fromkeys(runs["variant"]))
     reference = REFERENCE_CONTROLLER if REFERENCE_CONTROLLER in variants else variants[0]
     table = variant_table(runs, TABLE_METRICS, outcome="success", reference=reference)
+    # the force RMSE and rise time are means over the runs whose force reached f_r: how many did
+    reached = {variant: int(np.isfinite(group.rise_time_s.astype(float)).sum()) if "rise_time_s" in group else 0
+               for variant, group in runs[runs.status == "ok"].groupby("variant")}
     return pd.DataFrame({
         "controller": table.variant,
         "attempts": table.runs,
@@ -266,6 +270,7 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
         "efficiency_m_per_min": table.efficiency_m_per_min,
         "stability_score": table.stability_score,
         "force_rmse_N": table.force_rmse_N,
+        "reached_reference": [reached.get(v, 0) for v in table.variant],
         "rise_time_s": table.rise_time_s,
         "jump_rmse_N": table.jump_rmse_N,
         "conductor_damage_um": 1e6 * table.conductor_damage_m,
@@ -283,17 +288,21 @@ def format_table(table: pd.DataFrame) -> str:
     """Markdown table in the layout of the paper's Table 2, with the metrics that measure the
     controller (cosim/wirestripper/metrics.py): the force RMSE once the contact rise is over and
     outside the window after a jump, the rise time, and the residue."""
-    lines = ["| controller | accuracy % (95 % CI) | efficiency m/min | stability (0–10) | force RMSE N | rise s | "
-             "residue um | p (RMSE vs RLS) | failed runs |",
+    lines = ["| controller | accuracy % (95 % CI) | efficiency m/min | stability (0–10) | force RMSE N (runs that "
+             "reached f_r) | rise s | residue um | p (RMSE vs RLS) | failed runs |",
              "|---|---|---|---|---|---|---|---|---|"]
     for _, r in table.iterrows():
         accuracy = "—" if math.isnan(r.accuracy_pct) else (
             f"{r.accuracy_pct:.1f} ({r.accuracy_ci95_low_pct:.1f}–{r.accuracy_ci95_high_pct:.1f})")
         efficiency = "—" if not r.efficiency_m_per_min > 0 else f"{r.efficiency_m_per_min:.3f}"
         # no score: the force never came within 5 % of its reference, so there is no ripple to rate
+        rmse = _number(r.force_rmse_N, ".2f")
+        if r.reached_reference < r.attempts - r.failed_runs:  # a mean over fewer runs: say over how many
+            rmse += f" ({r.reached_reference}/{r.attempts - r.failed_runs})" if r.reached_reference else ""
+        residue = "—" if math.isnan(r.accuracy_pct) else _number(r.residue_um, ".0f")  # a cut only
         lines.append(f"| {r.controller} | {accuracy} | {efficiency} | {_number(r.stability_score, '.2f')} | "
-                     f"{_number(r.force_rmse_N, '.2f')} | {_number(r.rise_time_s, '.3f')} | "
-                     f"{_number(r.residue_um, '.0f')} | {_number(r.wilcoxon_p_rmse_vs_rls, '.3g')} | {r.failed_runs} |")
+                     f"{rmse} | {_number(r.rise_time_s, '.3f')} | {residue} | "
+                     f"{_number(r.wilcoxon_p_rmse_vs_rls, '.3g')} | {r.failed_runs} |")
     return "\n".join(lines)
 
 
@@ -304,7 +313,7 @@ SIGMA_SWEEP_STOP = 7.0  # [s] the runs end once the strip has begun (success nee
 
 
 def accuracy_vs_sigma(scenario, sigmas=SIGMA_SWEEP, n: int = 20, seed: int = 0, controllers: list[str] | None = None,
-                      *, folder: str | Path | None = None, **kwargs) -> pd.DataFrame:
+                      *, folder: str | Path | None = None, stops=None, **kwargs) -> pd.DataFrame:
     """Accuracy of every controller with each stop as the thickness measurement's σ grows: for each σ,
     the comparison's trials (n cables, seed) with the measured thickness off by N(0, σ) and the
     supervisor told σ. Returns one row per variant and σ (accuracy with its 95 % Wilson interval);
@@ -317,7 +326,7 @@ def accuracy_vs_sigma(scenario, sigmas=SIGMA_SWEEP, n: int = 20, seed: int = 0, 
     folder = Path(folder) if folder is not None else Path("results") / f"accuracy_{structure.name}"
     rows = []
     for sigma in sigmas:
-        spec, _ = comparison_specs(structure, n, seed, controllers, sigma)
+        spec, _ = comparison_specs(structure, n, seed, controllers, sigma, stops)
         spec["overrides"]["simulation.stop"] = SIGMA_SWEEP_STOP
         spec["title"] += f", thickness measured within sigma = {1e6 * sigma:g} um"
         result = sweep(load_spec(spec), folder=folder / f"sigma_{1e6 * sigma:g}um", **kwargs)
@@ -430,7 +439,7 @@ def command(args) -> int:
                 print(f"cosim compare: --sigma-sweep takes numbers in um, got {args.sigma_sweep!r}", file=sys.stderr)
                 return 2
             frame = accuracy_vs_sigma(args.scenario, sigmas, n=args.n, seed=args.seed, controllers=controllers,
-                                      folder=args.output, **kwargs)
+                                      folder=args.output, stops=stops, **kwargs)
             print(format_sigma_table(frame))
             return 0 if frame.failed_runs.sum() == 0 else 1
         comparison = compare(args.scenario, n=args.n, seed=args.seed, controllers=controllers, folder=args.output,

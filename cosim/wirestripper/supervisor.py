@@ -12,8 +12,8 @@ residue (the insulation left under the blade):
 1. **cut** with the controller's own force law to a conservative depth, the measured thickness less
    ``confidence_z`` σ and the residue target (surely not through), while estimating the force the
    cut runs at, F̂_cut (the running mean of the force while the blade advances, past the dent);
-2. **probe**: unload below F_cut (to ``probe_low`` F̂_cut: the cut freezes, the contact is elastic)
-   and reload at ``probe_speed`` to ``probe_high`` F̂_cut, fitting f = k (x − x_g) by least squares
+2. **probe**: unload below F_cut (to ``probe_low`` F̂_cut, 0.3 by default: the cut freezes, the
+   contact is elastic) and reload at ``probe_speed`` to ``probe_high`` F̂_cut (0.8), fitting f = k (x − x_g) by least squares
    over the reload — the local stiffness k and the groove bottom x_g;
 3. **estimate** the residue ρ̂ = t_measured − (x_g − surface) and its upper bound ρ̂ + z σ;
 4. if the bound is within ``residue_target``: **done** (the feed holds, the strip may begin); else
@@ -22,7 +22,11 @@ residue (the insulation left under the blade):
    cuts — and probe again (3 → 2).
 
 At any time a force above (1 + ``conductor_margin``) F̂_cut means the blade no longer cuts: it is on
-the strands (the insulation was thinner than the bound assumed); the cut is through, and done.
+the strands (the insulation was thinner than the bound assumed); the cut is through, and done. With
+the cable standards' σ (168 µm) the bound is met only some 300 µm past the measured thickness, deeper
+than any cable of the population is thick beyond its measurement at 2 σ: then the stop is, in effect,
+always the strands. Without a measured thickness (0) there is no bound, and the cut goes on to the
+strands too. The options ``probe_low``, ``probe_high`` and ``place_tolerance`` are the constructor's.
 
 Everything here is identification on the controller's own measurements (encoder position, load cell);
 the supervisor knows the measured thickness and its σ, nothing of the plant.
@@ -63,7 +67,10 @@ class StopSupervisor:
         self.probe_speed, self.place_speed = probe_speed, place_speed
         self.conductor_margin, self.place_tolerance = conductor_margin, place_tolerance
         self.state = CUT
-        self.checkpoint = surface + max(thickness - z * uncertainty - target, 0.0)  # [m] blade position
+        # [m] blade position of the first probe; no measured thickness (0): no bound to reach, the cut
+        # goes on to the strands
+        self.checkpoint = surface + max(thickness - z * uncertainty - target, 0.0) if thickness > 0 else math.inf
+        self.inconclusive = False  # stopped after MAX_PROBES probes without a fit
         self.cut_force = math.nan  # F̂_cut [N]
         self._cut_samples = 0
         self.residue_estimate = math.nan  # ρ̂ [m]
@@ -117,15 +124,20 @@ class StopSupervisor:
 
     def _evaluate_probe(self, x: float) -> Command:
         self.probes += 1
+        fitted = False
         if len(self._xs) >= self.MIN_PROBE_SAMPLES:
             slope, intercept = np.polyfit(np.array(self._xs), np.array(self._fs), 1)
-            if slope > 0:
+            if slope > 0:  # only a fit of this probe updates the estimates: never a stale one
+                fitted = True
                 self.probe_stiffness = float(slope)
                 self.groove_depth = float(-intercept / slope) - self.surface
                 self.residue_estimate = self.thickness - self.groove_depth
-        if math.isnan(self.residue_estimate) and self.probes < self.MAX_PROBES:
-            self.state = UNLOAD  # no fit (too few samples on the reload): probe again
-            return Command(POSITION, -math.inf, self.probe_speed)
+        if not fitted:
+            if self.probes < self.MAX_PROBES:
+                self.state = UNLOAD  # no fit (too few samples on the reload): probe again
+                return Command(POSITION, -math.inf, self.probe_speed)
+            self.state, self.inconclusive = DONE, True  # the feed holds where it is; the record says why
+            return Command(STOP)
         if self.upper_bound <= self.target + self.place_tolerance or self.probes >= self.MAX_PROBES:
             self.state = DONE
             return Command(STOP)

@@ -174,19 +174,24 @@ def test_the_phases_and_the_efficiency_follow_each_controller(full_runs):
     assert len(efficiencies) > 1
 
 
-def test_the_rls_controller_detects_the_conductor_from_its_identified_cut_force():
-    """No depth stop: the RLS controller cuts until the force exceeds the identified cutting threshold
-    by the margin — on the strands, which do not cut — and holds there, through and within the damage
-    tolerance (it arrives at full speed, ~16 mm/s: the one sample of detection and the drive's
-    deceleration dent the strands by ~8 um of the 10 um allowed)."""
-    result = cosim.run(SCENARIOS / "full_operation.toml", {"controller.insulation_thickness_measured": 0.0,
-                                                           "record.variables": ["cable.*", "controller.*"]},
-                       write_files=False)
+@pytest.mark.parametrize("controller", ["rls_impedance", "pid_force"])
+def test_a_controller_detects_the_conductor_from_its_identified_cut_force(controller):
+    """No depth stop: the controller cuts until the force exceeds the cut force it identified (the RLS
+    controller: its environment model's threshold; the others: the running mean of the force while
+    the blade advances) by the margin — on the strands, which do not cut — and holds there, through and
+    within the damage tolerance (at a full-speed cut, ~16 mm/s, the one sample of detection and the
+    drive's deceleration dent the strands by ~8 um of the 10 um allowed)."""
+    result = cosim.run(with_controller(SCENARIOS / "full_operation.toml", controller),
+                       {"controller.insulation_thickness_measured": 0.0,
+                        "record.variables": ["cable.*", "controller.*"]}, write_files=False)
     frame, m = result.frame, result.metrics
     hold = int(np.argmax(frame["controller.phase"].to_numpy() == 2))
     assert hold > 0 and frame["cable.layer"].iloc[hold] == 2  # held on the conductor
-    threshold = frame["controller.yield_force_estimate"].iloc[hold]
+    threshold = frame["controller.cut_force_estimate"].iloc[hold]
     assert threshold == pytest.approx(F_CUT, rel=0.1)  # the identified threshold is the cut force
+    if controller == "rls_impedance":
+        # the largest threshold its environment model identified
+        assert threshold == frame["controller.yield_force_estimate"].iloc[:hold + 1].max()
     assert frame["cable.f"].iloc[hold] > 1.5 * threshold > frame["cable.f"].iloc[hold - 1]  # detect_samples = 1
     assert m["residue_m"] == 0.0 and m["conductor_damage_m"] <= 10e-6 and m["success"] == 1.0
 

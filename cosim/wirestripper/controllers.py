@@ -30,7 +30,7 @@ import numpy as np
 
 from ..blocks import PythonBlock, clamp, input_, local, output, parameter, register_block
 from .identification import EnvironmentIdentifier
-from .supervisor import POSITION, STOP, StopSupervisor
+from .supervisor import POSITION, STOP, CutForceEstimate, StopSupervisor
 
 APPROACH, FORCE_CONTROL, HOLD, RETRACT = 0.0, 1.0, 2.0, 3.0
 
@@ -127,7 +127,12 @@ class ForceController(PythonBlock):
         parameter("retract", 0.0, "1", "set to 1 (an event) to reverse the screw and return the blade",
                   variability="tunable"),
         parameter("retract_position", 0.0, "m", "where the blade returns to"),
-        parameter("detect_conductor", 0.0, "1", "1: hold the radial feed when the conductor is detected"),
+        parameter("detect_conductor", 0.0, "1", "1: hold the radial feed when the conductor is detected: the force "
+                  "exceeds the cut force the controller has identified (identified_cut_force) by conductor_margin"),
+        parameter("detect_samples", 1.0, "1", "... on this many consecutive samples (one: the margin is some 50 "
+                  "noise standard deviations of the load cell, and at a full-speed cut every millisecond of delay "
+                  "is ~16 um further into the strands)", min=1.0),
+        parameter("hold_backoff", 10e-6, "m", "on conductor detection the feed holds this far behind x", min=0.0),
         parameter("k_env_initial", 7.7e5, "N/m", "initial (general impedance: fixed) environment stiffness k̂_env, "
                   "and the one that locates the surface at first contact: the nominal cable's uncut insulation under "
                   "the tip (CablePlant.k_insulation 8.8e5 N/m) in series with the drive's axial chain "
@@ -146,8 +151,9 @@ class ForceController(PythonBlock):
         parameter("confidence_z", 2.0, "1", "supervisor: the bound is the estimate plus this many σ", min=0.0),
         parameter("probe_speed", 0.5e-3, "m/s", "supervisor: blade speed of the unloading probe", min=0.0),
         parameter("place_speed", 1e-3, "m/s", "supervisor: blade speed while it places the blade", min=0.0),
-        parameter("conductor_margin", 0.5, "1", "supervisor: a force this share above the identified cut force "
-                  "is the strands", min=0.0),
+        parameter("conductor_margin", 0.5, "1", "conductor detection and supervisor: a force this share above the "
+                  "identified cut force is the strands (a material that cuts at that force cannot carry more)",
+                  min=0.0),
         input_("f", "N", "measured contact force"),
         input_("x", "m", "measured blade position"),
         input_("f_ref", "N", "reference force f_r"),
@@ -159,7 +165,8 @@ class ForceController(PythonBlock):
         local("supervisor_state", "1", "supervisor: 0 off, 1 cut, 2 unload, 3 probe, 4 place, 5 done"),
         local("residue_estimate", "m", "supervisor: identified residue t_measured − groove depth"),
         local("groove_depth_estimate", "m", "supervisor: groove bottom below the surface, from the last probe"),
-        local("cut_force_estimate", "N", "supervisor: the force the cut runs at"),
+        local("cut_force_estimate", "N", "the force the cut runs at, as the supervisor or the conductor detection "
+              "identifies it"),
     ]
     FEEDTHROUGH = {"u": ("f", "x", "f_ref")}
 
@@ -183,7 +190,9 @@ class ForceController(PythonBlock):
         self.values[self.i_phase] = APPROACH
         self.values[self.i_x_d] = self.values[self.i_x]
         self.values[self.i_surface_at_contact] = math.nan
-        self.supervisor = None  # created at first contact, with supervise = 1 and a measured thickness
+        self.supervisor = None  # created at first contact, with supervise = 1
+        self._cut_force = None  # the cut-force estimate of the conductor detection, from first contact
+        self._above = 0  # consecutive samples above the conductor threshold
         self._supervised = False  # the supervisor drives the position (probe, place)
         for name in ("residue_estimate", "groove_depth_estimate", "cut_force_estimate"):
             self.values[self.index[name]] = math.nan
@@ -230,6 +239,7 @@ class ForceController(PythonBlock):
             phase = FORCE_CONTROL
             v[self.i_surface_at_contact] = v[self.i_x] - f / v[self.i_k_env_initial]
             self.on_contact(time, f)
+            self._cut_force = CutForceEstimate(v[self.i_surface_at_contact])
             if v[self.i_supervise] >= 0.5:  # (without a measured thickness: to the strands)
                 self.supervisor = StopSupervisor(
                     v[self.i_surface_at_contact], v[self.i_insulation_thickness_measured],
@@ -248,6 +258,9 @@ class ForceController(PythonBlock):
                 self._supervised = True  # from the force law to the supervisor's position control: bumpless
                 v[self.i_x_d] = v[self.i_x]
                 self.loop.reset()
+        elif phase == FORCE_CONTROL and v[self.i_detect_conductor] >= 0.5 and self._conductor_reached(f):
+            self.hold(v[self.i_x] - v[self.i_hold_backoff])
+            phase = HOLD
         elif phase == FORCE_CONTROL and thickness > 0 and (
                 v[self.i_x] - v[self.i_surface_at_contact] >= thickness - v[self.i_stop_margin]):
             # depth stop: the cut is (nearly) through the measured insulation; the blade holds here
@@ -265,6 +278,24 @@ class ForceController(PythonBlock):
         else:
             u = self.force_law(time, dt, f)
         v[self.i_u] = u
+
+    def identified_cut_force(self, x: float, force: float) -> float:
+        """[N] the force the cut runs at, as this controller identifies it (nan while unknown): by
+        default the running mean of the force while the blade advances past the dent
+        (cosim.wirestripper.supervisor.CutForceEstimate); a controller with its own identification of
+        the environment overrides it."""
+        estimate = self._cut_force
+        estimate.update(x, force)
+        return estimate.value if estimate.known else math.nan
+
+    def _conductor_reached(self, force: float) -> bool:
+        """The force exceeds the identified cut force by conductor_margin on detect_samples consecutive
+        samples: a material that cuts at that force cannot carry more — the blade is on the strands."""
+        v = self.values
+        cut = self.identified_cut_force(v[self.i_x], force)
+        v[self.i_cut_force_estimate] = cut
+        self._above = self._above + 1 if cut == cut and force > (1.0 + v[self.i_conductor_margin]) * cut else 0
+        return self._above >= v[self.i_detect_samples]
 
     def _publish_supervisor(self) -> None:
         v, supervisor = self.values, self.supervisor
@@ -304,9 +335,8 @@ class ImpedanceController(ForceController):
     paper's 0.001) and the model explains the data to the noise; it resumes when the mean over
     ``restart_window`` leaves f_r by ``restart_tolerance``. The impedance gains are scheduled on
     k̂_env (m, b, k scaled by k̂/k_env_initial), which keeps the closed-loop poles where they are on
-    the insulation also on conductor-like stiffness. With ``detect_conductor`` the feed holds once the
-    force exceeds the identified cutting threshold by ``detect_margin`` (a material that cuts at
-    f̂_yield cannot carry more: the blade is on the strands).
+    the insulation also on conductor-like stiffness. Its conductor detection (``detect_conductor``)
+    compares the force with the identified threshold f̂_yield (:meth:`identified_cut_force`).
     With ``identify`` = 0 (the general impedance controller) k̂_env and x_e stay fixed and the steady
     force error is f − f_r = f_r k/(k + k_env)(k_env/k̂_env − 1) (DESIGN.md).
     """
@@ -352,13 +382,6 @@ class ImpedanceController(ForceController):
                   min=0.0),
         parameter("k_env_max", 2e7, "N/m", "upper bound of the k̂_env the impedance uses (above the conductor range)",
                   min=0.0),
-        parameter("detect_margin", 0.5, "1", "conductor: the force exceeds the identified cutting threshold by this "
-                  "fraction of it ...", min=0.0),
-        parameter("detect_samples", 1.0, "1", "... on this many consecutive samples (one: the margin is some 50 "
-                  "noise standard deviations of the load cell, and at a full-speed cut every millisecond of delay "
-                  "is ~16 um further into the strands) ...", min=1.0),
-        parameter("detect_after", 3.0, "1", "... once the environment has yielded on this many updates", min=1.0),
-        parameter("hold_backoff", 10e-6, "m", "on conductor detection the feed holds this far behind x", min=0.0),
         local("k_env_estimate", "N/m", "identified environment stiffness k̂_env"),
         local("surface_estimate", "m", "identified environment rest position x̂_e (surface, then groove bottom)"),
         local("yield_force_estimate", "N", "identified threshold f̂_yield (the cut force); nan until seen"),
@@ -384,7 +407,6 @@ class ImpedanceController(ForceController):
         self._window_start = time
         self._stop = [0.0, 0, time]  # the stop rule's sum of f − f_r, count and window start
         self._restart = [0.0, 0, time]
-        self._above = 0  # consecutive samples above the identified threshold (conductor)
         sample = v[self.i_sensor_noise] ** 2 + v[self.i_quantization] ** 2 / 12.0
         self._sample_noise = max(v[self.i_identification_noise] or math.sqrt(sample), 0.01)
         self._publish_estimates()
@@ -458,14 +480,13 @@ class ImpedanceController(ForceController):
                 self._stop = [0.0, 0, time]
             self._restart = [0.0, 0, time]
 
-    def _conductor_reached(self, force: float) -> bool:
-        """The force exceeds the identified cutting threshold by detect_margin on detect_samples
-        consecutive samples, once the environment has been seen to yield."""
-        v, identifier = self.values, self.identifier
-        if identifier is None or identifier.yield_updates < v[self.i_detect_after]:
-            return False
-        self._above = self._above + 1 if force > (1.0 + v[self.i_detect_margin]) * identifier.f_yield_max else 0
-        return self._above >= v[self.i_detect_samples]
+    def identified_cut_force(self, x: float, force: float) -> float:
+        """The identified threshold of the environment model (the largest, once it has yielded on three
+        updates: the cut, not the dent that precedes it); the running mean without identification."""
+        if self.identifier is None:
+            return super().identified_cut_force(x, force)
+        identifier = self.identifier
+        return identifier.f_yield_max if identifier.yield_updates >= 3 else math.nan
 
     def force_law(self, time, dt, force):
         v = self.values
@@ -477,9 +498,6 @@ class ImpedanceController(ForceController):
                 self.x_e = self.identifier.propagate(x)  # the groove follows the blade between updates
             flowed, self.identifier.flow_advance = self.identifier.flow_advance, 0.0
         self._publish_estimates()
-        if v[self.i_detect_conductor] >= 0.5 and self._conductor_reached(force):
-            self.hold(x - v[self.i_hold_backoff])
-            return self.track_position(self.hold_position, dt)
         # the stiffness the impedance works with, bounded (a wrong first estimate must not make the
         # reference position run away)
         k_env = min(max(self.k_hat, v[self.i_k_env_min]), v[self.i_k_env_max])

@@ -51,12 +51,38 @@ class Command(NamedTuple):
     speed: float = math.nan  # [m/s] ... at most this fast
 
 
+class CutForceEstimate:
+    """F̂_cut [N]: the running mean of the measured force while the blade advances past the wedge's
+    dent (the cut runs at the material's force, whatever the controller) — the mean of the first
+    `memory` such samples, then an exponential average over that many."""
+
+    DENT_DEPTH = 150e-6  # [m] past the dent (p_cut ~ 50-150 um) the force is the cut's
+    MIN_SAMPLES = 3
+
+    def __init__(self, surface: float, memory: int = 200):
+        self.surface, self.memory = surface, memory
+        self.value = math.nan
+        self.samples = 0
+        self._last_x = None
+
+    def update(self, x: float, force: float) -> float:
+        if self._last_x is not None and x > self._last_x and x - self.surface > self.DENT_DEPTH:
+            self.samples += 1
+            self.value = force if self.samples == 1 else self.value + (force - self.value) / min(self.samples,
+                                                                                                  self.memory)
+        self._last_x = x
+        return self.value
+
+    @property
+    def known(self) -> bool:
+        return self.samples >= self.MIN_SAMPLES
+
+
 class StopSupervisor:
     """The state machine of the module docstring; :meth:`step` once per control sample."""
 
     MIN_PROBE_SAMPLES = 4  # a line through fewer reload samples is not a fit
     MAX_PROBES = 6
-    DENT_DEPTH = 150e-6  # [m] the cut force is estimated past the wedge's dent (p_cut ~ 50-150 um)
 
     def __init__(self, surface: float, thickness: float, uncertainty: float, *, target: float = 25e-6,
                  z: float = 2.0, probe_low: float = 0.3, probe_high: float = 0.8, probe_speed: float = 0.5e-3,
@@ -71,17 +97,20 @@ class StopSupervisor:
         # goes on to the strands
         self.checkpoint = surface + max(thickness - z * uncertainty - target, 0.0) if thickness > 0 else math.inf
         self.inconclusive = False  # stopped after MAX_PROBES probes without a fit
-        self.cut_force = math.nan  # F̂_cut [N]
-        self._cut_samples = 0
+        self._cut = CutForceEstimate(surface)
         self.residue_estimate = math.nan  # ρ̂ [m]
         self.groove_depth = math.nan  # x_g − surface [m]
         self.probe_stiffness = math.nan  # k [N/m]
         self.probes = 0
         self.stopped_at_conductor = False
-        self._last_x = None
         self._xs: list[float] = []
         self._fs: list[float] = []
         self._place_target = math.nan
+
+    @property
+    def cut_force(self) -> float:
+        """F̂_cut [N] (nan until the cut has run past the dent)."""
+        return self._cut.value
 
     @property
     def upper_bound(self) -> float:
@@ -90,20 +119,15 @@ class StopSupervisor:
 
     def step(self, x: float, force: float) -> Command:
         """One sample: x the measured blade position [m], force the measured force [N]."""
-        advanced = self._last_x is not None and x > self._last_x
-        self._last_x = x
         if self.state == DONE:
             return Command(STOP)
-        if not math.isnan(self.cut_force) and force > (1.0 + self.conductor_margin) * self.cut_force:
+        if self._cut.known and force > (1.0 + self.conductor_margin) * self.cut_force:
             # a material that cuts at F̂_cut cannot carry this: the strands
             self.state, self.stopped_at_conductor, self.residue_estimate = DONE, True, 0.0
             return Command(STOP)
         if self.state == CUT:
-            if advanced and x - self.surface > self.DENT_DEPTH:
-                self._cut_samples += 1
-                self.cut_force = force if self._cut_samples == 1 else (
-                    self.cut_force + (force - self.cut_force) / min(self._cut_samples, 200))
-            if x < self.checkpoint or math.isnan(self.cut_force):
+            self._cut.update(x, force)  # while the force law cuts (not while probing or placing)
+            if x < self.checkpoint or not self._cut.known:
                 return Command(FORCE)
             self.state = UNLOAD
         if self.state == PLACE:

@@ -19,25 +19,27 @@ class CutEnvironment:
     """Groove bottom g behind the blade: f = K (x − g) >= 0; past F_CUT the groove follows the blade
     (x − F_CUT/K), never deeper than the conductor at SURFACE + thickness (the strands do not cut)."""
 
-    def __init__(self, thickness: float):
+    def __init__(self, thickness: float, stiffness: float = K):
         self.conductor = SURFACE + thickness
         self.groove = SURFACE
+        self.k = stiffness
 
     def force(self, x: float) -> float:
-        if K * (x - self.groove) > F_CUT:
-            self.groove = min(x - F_CUT / K, self.conductor)
-        return max(K * (x - self.groove), 0.0)
+        if self.k * (x - self.groove) > F_CUT:
+            self.groove = min(x - F_CUT / self.k, self.conductor)
+        return max(self.k * (x - self.groove), 0.0)
 
     @property
     def residue(self) -> float:
         return self.conductor - self.groove
 
 
-def operate(thickness_true: float, thickness_measured: float, cut_speed: float = 5e-3, **options):
+def operate(thickness_true: float, thickness_measured: float, cut_speed: float = 5e-3, stiffness: float = K,
+            **options):
     """Run the supervisor on the environment until it stops: the blade advances at cut_speed while the
     force law runs (FORCE) and follows the position commands exactly (POSITION). Returns the supervisor,
     the environment, the force at the stop and the groove depths the probes saw (true, estimated)."""
-    environment = CutEnvironment(thickness_true)
+    environment = CutEnvironment(thickness_true, stiffness)
     supervisor = StopSupervisor(SURFACE, thickness_measured, SIGMA, **options)
     x, force, probes = SURFACE, 0.0, []
     for _ in range(200_000):
@@ -95,3 +97,22 @@ def test_a_conductor_before_the_first_checkpoint_stops_the_force_law():
     supervisor, environment, force, probes = operate(2.0e-3, 3.3e-3)
     assert supervisor.stopped_at_conductor and not probes and environment.residue == 0.0
     assert force > (1 + supervisor.conductor_margin) * F_CUT
+
+
+def test_a_stiff_layer_is_probed_again_slower_until_the_fit_has_its_samples():
+    """At 5e7 N/m the reload from 0.3 to 0.8 F_cut spans 0.2 um: one sample at 0.5 mm/s. The supervisor
+    halves the probe speed until the reload gives the fit its four samples, and the fit is exact."""
+    supervisor, environment, _, probes = operate(3.3e-3 + 3 * SIGMA, 3.3e-3, stiffness=5e7)
+    assert supervisor.probes >= 4 and supervisor.probe_speed < 0.5e-3 / 4 and not supervisor.inconclusive
+    for true_depth, estimate in probes:
+        assert estimate == pytest.approx(true_depth, abs=1e-9)
+
+
+def test_no_fit_at_all_places_the_blade_blind_at_the_bound():
+    """A reload that never yields four samples (a rigid layer): after MAX_PROBES the blade is placed
+    where the bound would be met, the groove taken to be at the blade, and the supervisor stops there."""
+    measured = 3.3e-3
+    supervisor, environment, _, _ = operate(measured + 4 * SIGMA, measured, stiffness=1e12)
+    assert supervisor.inconclusive and supervisor.state == DONE
+    depth = environment.groove - SURFACE
+    assert depth == pytest.approx(measured + supervisor.z * SIGMA - supervisor.target, abs=0.2e-6)

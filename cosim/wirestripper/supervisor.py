@@ -26,7 +26,10 @@ the strands (the insulation was thinner than the bound assumed); the cut is thro
 the cable standards' σ (168 µm) the bound is met only some 300 µm past the measured thickness, deeper
 than any cable of the population is thick beyond its measurement at 2 σ: then the stop is, in effect,
 always the strands. Without a measured thickness (0) there is no bound, and the cut goes on to the
-strands too. The options ``probe_low``, ``probe_high`` and ``place_tolerance`` are the constructor's.
+strands too. The options ``probe_low``, ``probe_high`` and ``place_tolerance`` are the constructor's. A probe
+whose reload gives too few samples for a fit (a stiff layer near the strands) is repeated at half
+the speed; after ``MAX_PROBES`` without a fit the blade is placed blind where the bound would be
+met, taking the groove to be where the blade is (it lags the blade, so the cut goes deeper).
 
 Everything here is identification on the controller's own measurements (encoder position, load cell);
 the supervisor knows the measured thickness and its σ, nothing of the plant.
@@ -96,7 +99,7 @@ class StopSupervisor:
         # [m] blade position of the first probe; no measured thickness (0): no bound to reach, the cut
         # goes on to the strands
         self.checkpoint = surface + max(thickness - z * uncertainty - target, 0.0) if thickness > 0 else math.inf
-        self.inconclusive = False  # stopped after MAX_PROBES probes without a fit
+        self.inconclusive = False  # MAX_PROBES probes without a fit: placed blind at the bound
         self._cut = CutForceEstimate(surface)
         self.residue_estimate = math.nan  # ρ̂ [m]
         self.groove_depth = math.nan  # x_g − surface [m]
@@ -133,6 +136,9 @@ class StopSupervisor:
         if self.state == PLACE:
             if x < self._place_target - 0.1e-6:
                 return Command(POSITION, self._place_target, self.place_speed)
+            if self.inconclusive:  # the blind placement is the last word
+                self.state = DONE
+                return Command(STOP)
             self.state = UNLOAD
         if self.state == UNLOAD:
             if force > self.probe_low * self.cut_force:
@@ -158,10 +164,16 @@ class StopSupervisor:
                 self.residue_estimate = self.thickness - self.groove_depth
         if not fitted:
             if self.probes < self.MAX_PROBES:
-                self.state = UNLOAD  # no fit (too few samples on the reload): probe again
+                # too few samples on the reload (a stiff layer near the strands): probe again, slower
+                self.probe_speed *= 0.5
+                self.state = UNLOAD
                 return Command(POSITION, -math.inf, self.probe_speed)
-            self.state, self.inconclusive = DONE, True  # the feed holds where it is; the record says why
-            return Command(STOP)
+            # no fit at all: place the blade blind where the bound would be met, the groove taken to be
+            # where the blade is (it lags the blade: the cut goes deeper, not shallower), and stop there
+            self.inconclusive = True
+            self._place_target = self.surface + self.thickness + self.z * self.uncertainty - self.target
+            self.state = PLACE
+            return Command(POSITION, self._place_target, self.place_speed)
         if self.upper_bound <= self.target + self.place_tolerance or self.probes >= self.MAX_PROBES:
             self.state = DONE
             return Command(STOP)

@@ -17,17 +17,20 @@ paper's "average value within the sampling period"); three scalar recursive leas
 share one forgetting factor:
 
 - a period in which the blade advanced by at least `min_step` where the model says it yields — the
-  spring would carry more than f̂_yield — or where
-  the force rose far less than the spring's k̂ Δx (below `yield_ratio` of it by `yield_margin` σ: the
-  first cut, or a threshold identified too high; on `yield_confirm` consecutive periods, the first of
-  which updates nothing) is a *yield* sample: it updates f̂_yield (regressor 1), and the rest
-  position follows the model's flow rule x̂_e = max(x̂_e, x − f̂_yield/k̂) (it never recedes: a cut
-  does not heal). The margins keep the choice out of the noise: a choice by the noisy force would
-  bias the regressions (measured: k̂ 8 % high on a dithered spring under 0.5 N of noise);
-- every other period is *elastic*: the stiffness from the increments, Δf = k Δx (regressor Δx, only
-  when the blade moved by `min_step`: a blade at rest carries no information about the slope; a rise
-  below `yield_ratio` of the spring's, a period straddling the onset of a cut, moves k̂ down by no
-  more than `yield_margin` σ's worth), and
+  spring would carry more than f̂_yield — or where the force rose by less than `yield_ratio` of the
+  spring's k̂ Δx (the first cut, or a threshold identified too high; on `yield_confirm` consecutive
+  periods, the first of which updates nothing) is a *yield* sample: it updates f̂_yield (regressor 1),
+  and the rest position follows the model's flow rule x̂_e = max(x̂_e, x − f̂_yield/k̂) (it never
+  recedes: a cut does not heal). An advance is judged only where the spring's rise k̂ Δx stands
+  2 `yield_margin` noise standard deviations clear of the noise — decided from x and k̂, not from the
+  noisy rise itself: a choice by the noisy force would bias the regressions (measured: k̂ 8 % high on
+  a dithered spring under 0.5 N of noise);
+- every other period is *elastic*: the stiffness from the increments, Δf = k Δx (regressor Δx), but
+  only from increments that are a spring's — the blade retreating by `min_step` (unloading is
+  elastic), a judged advance with the force rising by more than `yield_ratio` k̂ Δx, or, before the
+  environment has ever yielded, any advance: a blade at rest says nothing of the slope, and once the
+  material cuts an advance too small to judge could be the cut going on, which would drag k̂ toward
+  zero — and
   the rest position from x − f/k̂ = x_e (regressor 1: a recursive mean with forgetting, afresh after
   each yield; not from the period in which the force jumped at a blade at rest, which a change of
   stiffness explains as well).
@@ -134,7 +137,7 @@ class EnvironmentIdentifier:
         # (their P times their regressions' noise: 2σ² for a force increment, σ²/k̂² for the rest
         # position), so that r ≈ 1 while the model is right, however uncertain the estimates
         deflection = x - self.rest_position
-        rise_sigma = sigma * math.sqrt(2.0 * (1.0 + self._stiffness.P * advance * advance))
+        rise_sigma = sigma * math.sqrt(2.0)  # the noise of a force increment (the classification's yardstick)
         sigma = sigma * math.sqrt(1.0 + 2.0 * self._stiffness.P * deflection * deflection + self._rest.P)
         # the regime from the model where it can say (the spring would carry more than the threshold),
         # else from the increment far below the spring's (the first cut; a threshold identified too high):
@@ -142,9 +145,12 @@ class EnvironmentIdentifier:
         advancing = advance >= self.min_step
         # at the threshold: where the spring would carry more than f̂_yield, unless the force rose like
         # the spring's (then the material carries more: a stiffer one, or a threshold identified too low)
-        elastic_rise = rise >= self.yield_ratio * k_hat * advance + self.yield_margin * rise_sigma
+        # an advance tells a spring from a cut only where the spring's rise stands well clear of the
+        # noise (decided from x and k̂, not from the noisy rise itself, which would select the noise)
+        informative = advancing and k_hat * advance >= 2.0 * self.yield_margin * rise_sigma
+        elastic_rise = informative and rise >= self.yield_ratio * k_hat * advance
         at_threshold = not math.isnan(self.f_yield) and predicted >= self.f_yield and not elastic_rise
-        surprise = advancing and rise < self.yield_ratio * k_hat * advance - self.yield_margin * rise_sigma
+        surprise = informative and rise < self.yield_ratio * k_hat * advance
         self._surprises = self._surprises + 1 if surprise else 0
         if surprise and not at_threshold and self._surprises < self.yield_confirm:
             # one period far below the spring: a cut beginning, or an outlier; wait for the next
@@ -167,14 +173,14 @@ class EnvironmentIdentifier:
             self._rest.reopen()
         else:
             self.regime = ELASTIC
-            if abs(advance) >= self.min_step:  # excitation: a blade at rest says nothing of the slope
-                # a rise far short of the spring's (below yield_ratio of it, as in the yield test) is a
-                # cut in the making: a period straddling the onset of a cut moves k̂ down by no more
-                # than yield_margin noise standard deviations' worth; any other rise is taken whole
-                expected = k_hat * advance
-                shortfall = (rise - expected) if advance > 0 else (expected - rise)
-                if advance > 0 and not elastic_rise and shortfall < -self.yield_margin * rise_sigma:
-                    rise = expected - self.yield_margin * rise_sigma * (1.0 if advance > 0 else -1.0)
+            # the stiffness from an increment that is clearly a spring's: the blade retreating (unloading
+            # is elastic), or advancing with the force rising like a spring. A blade at rest says nothing
+            # of the slope, and an advance with the force rising less is ambiguous — a cut beginning, or
+            # ending, within the period — and would drag k̂ toward zero
+            # (before the environment has been seen to yield, a small advance is a spring's as well:
+            # nothing has cut yet, and the increment, taken whatever its rise, selects no noise)
+            unjudged_spring = advancing and not informative and math.isnan(self.f_yield)
+            if advance <= -self.min_step or elastic_rise or unjudged_spring:
                 self._stiffness.update(rise, advance, lam)
             # the rest position from x − f/k̂; not from a force that has just jumped at a blade at rest,
             # which a change of stiffness explains as well as a moved surface (the stiffness comes with

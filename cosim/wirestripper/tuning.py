@@ -182,14 +182,21 @@ def write_gains(tunings: list[Tuning], path: Path = TUNED_FILE) -> Path:
     return path
 
 
-def report(tunings: list[Tuning]) -> str:
+def summary_rows(tunings: list[Tuning]) -> pd.DataFrame:
+    """One row per controller: its tuned gains (as text) and the objective of its defaults and of the
+    winner on the training and the held-out cables."""
+    return pd.DataFrame([{
+        "controller": t.controller, "gains": ", ".join(f"{name} {value:.3g}" for name, value in t.best.items()),
+        "training_defaults": float(t.candidates[OBJECTIVE].iloc[0]), "training_tuned": float(t.candidates[OBJECTIVE].min()),
+        "held_out_defaults": t.held_out["defaults"], "held_out_tuned": t.held_out["tuned"]} for t in tunings])
+
+
+def report(rows: pd.DataFrame) -> str:
     lines = ["| controller | gains (tuned) | training objective: defaults → tuned | held-out: defaults → tuned |",
              "|---|---|---|---|"]
-    for t in tunings:
-        table = t.candidates
-        gains = ", ".join(f"{name} {value:.3g}" for name, value in t.best.items())
-        lines.append(f"| {t.controller} | {gains} | {table[OBJECTIVE].iloc[0]:.3g} → {table[OBJECTIVE].min():.3g} | "
-                     f"{t.held_out['defaults']:.3g} → {t.held_out['tuned']:.3g} |")
+    for _, r in rows.iterrows():
+        lines.append(f"| {r.controller} | {r.gains} | {r.training_defaults:.3g} → {r.training_tuned:.3g} | "
+                     f"{r.held_out_defaults:.3g} → {r.held_out_tuned:.3g} |")
     return "\n".join(lines)
 
 
@@ -202,9 +209,17 @@ def tune(controllers: list[str] | None = None, folder: str | Path = "results/tun
     write_gains(tunings)
     docs = ROOT / "docs" / "tuning"
     docs.mkdir(parents=True, exist_ok=True)
+    # the summary of every controller tuned so far: a rerun for some replaces their rows only
+    rows = summary_rows(tunings)
+    if (docs / "summary.csv").is_file():
+        previous = pd.read_csv(docs / "summary.csv")
+        rows = pd.concat([previous[~previous.controller.isin(rows.controller)], rows], ignore_index=True)
+        order = {name: k for k, name in enumerate(controller_names())}
+        rows = rows.sort_values("controller", key=lambda c: c.map(order)).reset_index(drop=True)
+    rows.to_csv(docs / "summary.csv", index=False)
     (docs / "tuning.md").write_text(
         f"Objective: mean {OBJECTIVE} [N s] over the cables (lower is better); the search of "
-        "cosim/wirestripper/tuning.py.\n\n" + report(tunings) + "\n")
+        "cosim/wirestripper/tuning.py.\n\n" + report(rows) + "\n")
     for t in tunings:
         t.candidates.to_csv(docs / f"{t.controller}_candidates.csv", index=False)
     return tunings
@@ -243,6 +258,6 @@ def command(args) -> int:
                        workers=args.workers, progress=False if args.quiet else "auto")
     except KeyboardInterrupt:
         return 130
-    print(report(tunings))
+    print(report(summary_rows(tunings)))
     print(f"wrote {TUNED_FILE} and docs/tuning/")
     return 0

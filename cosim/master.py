@@ -523,11 +523,7 @@ class Execution:
     def _watch_conditions(self, k: int, t: float) -> None:
         """Check the conditions still waiting on the values at t_k; one that holds schedules its event
         at this boundary, or `delay` later (the first boundary at or past t_k + delay)."""
-        for recorder in self._recorders:  # the staging row: the values at t_k
-            recorder()
-        for record, multiple in self._multirate_recorders:
-            if k % multiple == 0:
-                record()
+        self._stage_values(k)  # the staging row: the values at t_k
         try:
             held = [j for j in self._watching if self._conditions[j](t)]
         except Exception as exc:  # checked when read; what remains is the values', e.g. an overflow
@@ -560,8 +556,8 @@ class Execution:
         self._evaluate_feedthrough(t)
 
     def fired_log(self) -> list[dict]:
-        """The condition events of the run that fired: when their condition held [s] and when they
-        were applied [s] (the first boundary at or past held + delay; later than the run's end: never)."""
+        """The condition events that fired: when their condition held and when they were applied [s]
+        (the first boundary at or past held + delay; None: after the run's end)."""
         H, t0 = self.settings.step, self.settings.start
         log = []
         for held, ev in self.fired:
@@ -571,14 +567,17 @@ class Execution:
                         "set": f"{ev.component}.{ev.variable}", "value": ev.value})
         return log
 
-    def _record_row(self, k: int) -> None:
-        if k % self.settings.decimation:
-            return
+    def _stage_values(self, k: int) -> None:
         for record in self._recorders:
             record()
         for record, multiple in self._multirate_recorders:
             if k % multiple == 0:  # else its staged values (those of its last communication point) stay
                 record()
+
+    def _record_row(self, k: int) -> None:
+        if k % self.settings.decimation:
+            return
+        self._stage_values(k)
         np.copyto(self._record_rows[k // self.settings.decimation], self._stage)
         self.rows_written = k // self.settings.decimation + 1
 

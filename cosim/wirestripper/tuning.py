@@ -140,9 +140,12 @@ def _objectives(summary: pd.DataFrame, gain_names: list[str], n_cables: int) -> 
 
 def tune_controller(controller: str, folder: Path, *, n_candidates: int = CANDIDATES,
                     training: int = TRAINING_CABLES, held_out: int = HELD_OUT_CABLES, executor="pool",
-                    workers=None, progress=False, stop: float | None = None) -> Tuning:
-    """The procedure of the module docstring for one controller; sweeps into `folder`."""
+                    workers=None, progress=False, stop: float | None = None, resume: bool = False) -> Tuning:
+    """The procedure of the module docstring for one controller; sweeps into `folder` (with `resume`,
+    continuing the runs a folder holds, else starting afresh)."""
     from ..sweep import load_spec, sweep
+
+    keep = {"resume": True} if resume else {"overwrite": True}
 
     gain_sets = candidates(controller, n_candidates)
     names = list(TUNING_SPACE[controller])
@@ -151,7 +154,7 @@ def tune_controller(controller: str, folder: Path, *, n_candidates: int = CANDID
     if stop is not None:
         spec["overrides"]["simulation.stop"] = stop
     result = sweep(load_spec(spec), executor=executor, workers=workers, folder=folder / controller / "training",
-                   overwrite=True, progress=progress)
+                   progress=progress, **keep)
     table = _objectives(result.summary, names, training)
     best = {name: float(table.loc[table[OBJECTIVE].idxmin(), name]) for name in names}
     test = draw_cables(held_out, HELD_OUT_SEED)
@@ -160,7 +163,7 @@ def tune_controller(controller: str, folder: Path, *, n_candidates: int = CANDID
     if stop is not None:
         spec["overrides"]["simulation.stop"] = stop
     result = sweep(load_spec(spec), executor=executor, workers=workers, folder=folder / controller / "held_out",
-                   overwrite=True, progress=progress)
+                   progress=progress, **keep)
     check = _objectives(result.summary, names, held_out)
     return Tuning(controller, table, best, {"defaults": float(check[OBJECTIVE].iloc[0]),
                                             "tuned": float(check[OBJECTIVE].iloc[-1])})
@@ -255,7 +258,7 @@ def command(args) -> int:
             return 2
     try:
         tunings = tune(chosen, args.output, executor="dask" if args.dask else (args.executor or "pool"),
-                       workers=args.workers, progress=False if args.quiet else "auto")
+                       workers=args.workers, progress=False if args.quiet else "auto", resume=args.resume)
     except KeyboardInterrupt:
         return 130
     print(report(summary_rows(tunings)))

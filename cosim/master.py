@@ -62,9 +62,8 @@ class Connection:
 
 @dataclass(frozen=True)
 class Event:
-    """Set `component.variable` to `value` at the macro-step boundary `step` (t = start + step H),
-    or — a condition event — at the first boundary where `condition` holds, or `delay` [s] after it
-    (the first boundary at or past that time)."""
+    """Set `component.variable` to `value` at the boundary `step` (t = start + step H), or — a condition
+    event — at the first boundary where `condition` holds (or the first at or past `delay` [s] later)."""
 
     time: float  # [s]; nan for a condition event
     component: str
@@ -509,6 +508,7 @@ class Execution:
                              list(getattr(self.by_name[comp], "log_lines", [])))
 
     def _reset_events(self) -> None:
+        self._staged = -1  # the step whose values the staging row holds (-1: none)
         self._next_event = 0  # index into self.events
         self._due: list[tuple[int, int, Event]] = []  # condition events that fired: (step, declaration, event)
         self._watching = list(range(len(self.condition_events)))  # conditions not yet held
@@ -521,25 +521,25 @@ class Execution:
         self._next_event_step = min(steps) if steps else -1
 
     def _watch_conditions(self, k: int, t: float) -> None:
-        """Check the conditions still waiting on the values at t_k; one that holds schedules its event
-        at this boundary, or `delay` later (the first boundary at or past t_k + delay)."""
-        self._stage_values(k)  # the staging row: the values at t_k
+        """A waiting condition that holds at t_k schedules its event here, or at the boundary at or past t_k + delay."""
+        self._stage_values(k)  # the values at t_k, recorded from there unless an event changes them
+        self._staged = k
         try:
             held = [j for j in self._watching if self._conditions[j](t)]
         except Exception as exc:  # checked when read; what remains is the values', e.g. an overflow
             raise ComponentError("events", t, "a condition that cannot be evaluated", str(exc)) from exc
         if not held:
             return
-        H = self.settings.step
         for j in held:
             self._watching.remove(j)
             ev = self.condition_events[j]
             self.fired.append((t, ev))
-            self._due.append((k + math.ceil(ev.delay / H - 1e-9), j, ev))
+            self._due.append((k + math.ceil(ev.delay / self.settings.step - 1e-9), j, ev))
         self._due.sort(key=lambda item: (item[0], item[1]))
         self._schedule_next_event()
 
     def _apply_events(self, k: int, t: float) -> None:
+        self._staged = -1  # the values change: stage them again for the record
         events = self.events
         while self._next_event < len(events) and events[self._next_event].step == k:
             ev = events[self._next_event]
@@ -577,7 +577,8 @@ class Execution:
     def _record_row(self, k: int) -> None:
         if k % self.settings.decimation:
             return
-        self._stage_values(k)
+        if self._staged != k:  # staged already by the conditions, and no event since
+            self._stage_values(k)
         np.copyto(self._record_rows[k // self.settings.decimation], self._stage)
         self.rows_written = k // self.settings.decimation + 1
 

@@ -311,6 +311,28 @@ def test_compare_makes_the_table(tmp_path):
             "rls_vs_general.png"} <= names
 
 
+def test_the_ablation_runs_each_controller_with_each_stop_on_the_same_cables():
+    """Where the scenario measures the thickness, each controller runs with the depth stop and with the
+    supervisor, which is told the σ the measurement is drawn with; both see the same cables."""
+    from cosim.runner import structure_of
+    from cosim.sweep import load_spec
+    from cosim.wirestripper.study import comparison_specs
+
+    trials, _ = comparison_specs(SCENARIOS / "full_operation.toml", n=2, controllers=["pid_force"], sigma=50e-6)
+    assert set(trials["variants"]) == {"pid_force", "pid_force + supervisor"}
+    assert trials["parameters"]["controller.insulation_thickness_measured"]["std"] == 50e-6
+    for name, supervised in (("pid_force", 0.0), ("pid_force + supervisor", 1.0)):
+        structure = structure_of(SCENARIOS / "full_operation.toml", trials["variants"][name])
+        assert structure.start_value("controller.supervise") == supervised
+        if supervised:
+            assert structure.start_value("controller.thickness_uncertainty") == 50e-6
+    runs = load_spec(trials).runs()
+    by_point = {}
+    for run in runs:
+        by_point.setdefault(run.point, set()).add(run.parameters["cable.insulation_thickness"])
+    assert len(runs) == 4 and all(len(values) == 1 for values in by_point.values())
+
+
 def test_the_cable_population_is_the_documented_one():
     """The trials draw each cable parameter from its documented distribution, in order, from one
     seeded generator: the same numbers as drawing them by hand."""
@@ -352,3 +374,22 @@ def test_compare_keeps_the_scenarios_overrides_and_its_explicit_signals(tmp_path
     assert np.isnan(runs.loc["pid_force", "stiffness_error_pct"])  # the PID runs go without it
     with pytest.raises(cosim.ScenarioError, match="from a file"):
         compare(JUMP.read_text(), n=1, executor="serial", folder=tmp_path / "d", progress=False)
+
+
+def test_the_sigma_sweep_reports_each_variants_accuracy_with_its_interval(tmp_path):
+    """One σ, one cable, one controller with both stops: a row per variant whose accuracy is the runs'
+    own success, with the Wilson interval of 1 trial, and the table and figure written."""
+    from cosim.sweep import open_sweep
+    from cosim.wirestripper.study import accuracy_vs_sigma
+
+    frame = accuracy_vs_sigma(SCENARIOS / "full_operation.toml", [50e-6], n=1, controllers=["pid_force"],
+                              folder=tmp_path / "acc", executor="serial", progress=False)
+    assert list(frame.variant) == ["pid_force", "pid_force + supervisor"] and (frame.sigma_um == 50).all()
+    summary = open_sweep(tmp_path / "acc" / "sigma_50um").summary.set_index("variant")
+    for _, row in frame.iterrows():
+        success = summary.loc[row.variant, "success"]
+        assert row.accuracy_pct == 100 * success
+        assert (row.ci95_low_pct, row.ci95_high_pct) == pytest.approx(
+            tuple(100 * v for v in wilson_interval(int(success), 1)))
+    assert (tmp_path / "acc" / "accuracy_vs_sigma.png").is_file()
+    assert "| pid_force + supervisor |" in (tmp_path / "acc" / "accuracy_vs_sigma.md").read_text()

@@ -403,10 +403,7 @@ class ImpedanceController(ForceController):
         self.identifying = v[self.i_identify] >= 0.5
         self.identifier = None  # created at first contact
         self._k_env = None  # [N/m] the k̂ Eq. 10 used at the last sample
-        self._window = [0.0, 0.0, 0]  # sums of x and f, and their count, over the identification period
-        self._window_start = time
-        self._stop = [0.0, 0, time]  # the stop rule's sum of f − f_r, count and window start
-        self._restart = [0.0, 0, time]
+        self._reset_windows(time)
         sample = v[self.i_sensor_noise] ** 2 + v[self.i_quantization] ** 2 / 12.0
         self._sample_noise = max(v[self.i_identification_noise] or math.sqrt(sample), 0.01)
         self._publish_estimates()
@@ -437,10 +434,13 @@ class ImpedanceController(ForceController):
         self.x_f = v[self.i_x_d] - x_r  # the command stays continuous through the switch
         self.v_f = 0.0
         self._k_env = None  # [N/m] the k̂ Eq. 10 used at the last sample
-        self._window = [0.0, 0.0, 0]
+        self._reset_windows(time)
+
+    def _reset_windows(self, time: float) -> None:
+        self._window = [0.0, 0.0, 0]  # sums of x and f, and their count, over the identification period
         self._window_start = time
-        self._stop = [0.0, 0, time]
-        self._restart = [0.0, 0, time]
+        self._stop = [0.0, 0, time]  # the stop rule's sum of f − f_r, count and window start
+        self._restart = [0.0, 0, time]  # ... and the restart test's
 
     def _identify(self, time: float, x: float, force: float, f_ref: float) -> None:
         """Period means into the RLS; the stop rule and its restart."""
@@ -456,7 +456,7 @@ class ImpedanceController(ForceController):
         period = v[self.i_identification_period]
         if time - self._window_start >= period - 1e-12 and window[2]:
             x_mean, f_mean, n = window[0] / window[2], window[1] / window[2], window[2]
-            self._window = [0.0, 0.0, 0]
+            window[:] = (0.0, 0.0, 0)  # (in place: no list per period)
             self._window_start = time
             if f_mean <= v[self.i_rls_min_force]:
                 self.identifier.pause()
@@ -472,13 +472,13 @@ class ImpedanceController(ForceController):
             if abs(stop[0] / stop[1]) <= v[self.i_stop_tolerance] * tolerance and (
                     self.identifier.normalised_error <= v[self.i_stop_convergence]):
                 self.identifying = False  # the paper's stop rule: the force meets f_r, the model explains it
-            self._stop = [0.0, 0, time]
+            stop[:] = (0.0, 0, time)
         if time - restart[2] >= v[self.i_restart_window] - 1e-12:
             if not self.identifying and abs(restart[0] / restart[1]) > v[self.i_restart_tolerance] * tolerance:
                 self.identifying = True
                 self.identifier.pause()  # no increment across the time it stood still
-                self._stop = [0.0, 0, time]
-            self._restart = [0.0, 0, time]
+                stop[:] = (0.0, 0, time)
+            restart[:] = (0.0, 0, time)
 
     def identified_cut_force(self, x: float, force: float) -> float:
         """The identified threshold of the environment model (the largest, once it has yielded on three

@@ -92,6 +92,18 @@ def controller_names() -> list[str]:
     return sorted(names, key=lambda n: (n != REFERENCE_CONTROLLER, n != "general_impedance", n))
 
 
+def chosen_controllers(text: str | None) -> list[str] | None:
+    """The controllers of a comma-separated command-line list (None: all); ValueError names an unknown one."""
+    if not text:
+        return None
+    names = controller_names()
+    chosen = [name.strip() for name in text.split(",")]
+    for name in chosen:
+        if name not in names:
+            raise ValueError(f"unknown controller '{name}'; the controllers are {names}")
+    return chosen
+
+
 def parts(structure) -> tuple[str, str]:
     """(the force controller's component, the cable's component) of a wire-stripper scenario: the
     block that is a ForceController, and the component of the analysis's force signal."""
@@ -415,12 +427,11 @@ def command(args) -> int:
     from ..sweep import SweepError
 
     try:
-        names = controller_names()
-        controllers = args.controllers.split(",") if args.controllers else None
-        for name in controllers or []:
-            if name not in names:
-                print(f"cosim compare: unknown controller '{name}'; the controllers are {names}", file=sys.stderr)
-                return 2
+        try:
+            controllers = chosen_controllers(args.controllers)
+        except ValueError as exc:
+            print(f"cosim compare: {exc}", file=sys.stderr)
+            return 2
         if args.n < 1:
             print(f"cosim compare: -n must be at least 1, got {args.n}", file=sys.stderr)
             return 2

@@ -54,6 +54,9 @@ class Command(NamedTuple):
     speed: float = math.nan  # [m/s] ... at most this fast
 
 
+RUN_FORCE_LAW, STOP_FEED = Command(FORCE), Command(STOP)  # the two without arguments: built once
+
+
 class CutForceEstimate:
     """F̂_cut [N]: the running mean of the measured force while the blade advances past the wedge's
     dent (the cut runs at the material's force, whatever the controller) — the mean of the first
@@ -123,22 +126,22 @@ class StopSupervisor:
     def step(self, x: float, force: float) -> Command:
         """One sample: x the measured blade position [m], force the measured force [N]."""
         if self.state == DONE:
-            return Command(STOP)
+            return STOP_FEED
         if self._cut.known and force > (1.0 + self.conductor_margin) * self.cut_force:
             # a material that cuts at F̂_cut cannot carry this: the strands
             self.state, self.stopped_at_conductor, self.residue_estimate = DONE, True, 0.0
-            return Command(STOP)
+            return STOP_FEED
         if self.state == CUT:
             self._cut.update(x, force)  # while the force law cuts (not while probing or placing)
             if x < self.checkpoint or not self._cut.known:
-                return Command(FORCE)
+                return RUN_FORCE_LAW
             self.state = UNLOAD
         if self.state == PLACE:
             if x < self._place_target - 0.1e-6:
                 return Command(POSITION, self._place_target, self.place_speed)
             if self.inconclusive:  # the blind placement is the last word
                 self.state = DONE
-                return Command(STOP)
+                return STOP_FEED
             self.state = UNLOAD
         if self.state == UNLOAD:
             if force > self.probe_low * self.cut_force:
@@ -176,7 +179,7 @@ class StopSupervisor:
             return Command(POSITION, self._place_target, self.place_speed)
         if self.upper_bound <= self.target + self.place_tolerance or self.probes >= self.MAX_PROBES:
             self.state = DONE
-            return Command(STOP)
+            return STOP_FEED
         wanted = self.groove_depth + (self.upper_bound - self.target)
         self._place_target = self.surface + wanted + self.cut_force / self.probe_stiffness
         self.state = PLACE

@@ -146,25 +146,22 @@ def tune_controller(controller: str, folder: Path, *, n_candidates: int = CANDID
     from ..sweep import load_spec, sweep
 
     keep = {"resume": True} if resume else {"overwrite": True}
+    names = list(TUNING_SPACE[controller])
+
+    def evaluate(gain_sets: list[dict], cables: list[dict], part: str) -> pd.DataFrame:
+        spec = _spec(controller, gain_sets, cables, f"tuning {controller}: {len(gain_sets)} gain sets x "
+                     f"{len(cables)} cables ({part})")
+        if stop is not None:
+            spec["overrides"]["simulation.stop"] = stop
+        result = sweep(load_spec(spec), executor=executor, workers=workers, folder=folder / controller / part,
+                       progress=progress, **keep)
+        return _objectives(result.summary, names, len(cables))
 
     gain_sets = candidates(controller, n_candidates)
-    names = list(TUNING_SPACE[controller])
-    train = draw_cables(training, TRAINING_SEED)
-    spec = _spec(controller, gain_sets, train, f"tuning {controller}: {len(gain_sets)} gain sets x {training} cables")
-    if stop is not None:
-        spec["overrides"]["simulation.stop"] = stop
-    result = sweep(load_spec(spec), executor=executor, workers=workers, folder=folder / controller / "training",
-                   progress=progress, **keep)
-    table = _objectives(result.summary, names, training)
+    table = evaluate(gain_sets, draw_cables(training, TRAINING_SEED), "training")
     best = {name: float(table.loc[table[OBJECTIVE].idxmin(), name]) for name in names}
-    test = draw_cables(held_out, HELD_OUT_SEED)
     pair = [gain_sets[0]] if best == gain_sets[0] else [gain_sets[0], best]  # the defaults may win
-    spec = _spec(controller, pair, test, f"tuning {controller}: held-out cables")
-    if stop is not None:
-        spec["overrides"]["simulation.stop"] = stop
-    result = sweep(load_spec(spec), executor=executor, workers=workers, folder=folder / controller / "held_out",
-                   progress=progress, **keep)
-    check = _objectives(result.summary, names, held_out)
+    check = evaluate(pair, draw_cables(held_out, HELD_OUT_SEED), "held_out")
     return Tuning(controller, table, best, {"defaults": float(check[OBJECTIVE].iloc[0]),
                                             "tuned": float(check[OBJECTIVE].iloc[-1])})
 
@@ -248,17 +245,17 @@ def add_command(sub) -> None:
 def command(args) -> int:
     import sys
 
-    from .study import controller_names
+    from ..checks import ScenarioError
+    from ..sweep import SweepError
+    from .study import chosen_controllers
 
-    names = controller_names()
-    chosen = args.controllers.split(",") if args.controllers else None
-    for name in chosen or []:
-        if name not in names:
-            print(f"cosim tune: unknown controller '{name}'; the controllers are {names}", file=sys.stderr)
-            return 2
     try:
+        chosen = chosen_controllers(args.controllers)
         tunings = tune(chosen, args.output, executor="dask" if args.dask else (args.executor or "pool"),
                        workers=args.workers, progress=False if args.quiet else "auto", resume=args.resume)
+    except (ScenarioError, SweepError, ValueError) as exc:
+        print(f"cosim tune: error: {exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         return 130
     print(report(summary_rows(tunings)))

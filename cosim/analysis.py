@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 
 from .applications import Registry
 
@@ -110,6 +111,8 @@ class GenericAnalysis(Analysis):
         if len(frame) == 0:
             return out
         for column in self.recorded_outputs(frame):
+            if not pd.api.types.is_numeric_dtype(frame[column]):  # a String output has no statistics
+                continue
             values = frame[column].to_numpy(dtype=float)
             finite = values[np.isfinite(values)]
             out[f"{column}:final"] = float(values[-1])

@@ -125,20 +125,49 @@ def number_problem(value, *, positive: bool = False, integer: bool = False, mini
     return None
 
 
+# the range of each FMI integer type (FMI 3.0's sized integers; FMI 2.0's Integer is a C int)
+INTEGER_BOUNDS = {"Integer": (-2**31, 2**31 - 1), "Enumeration": (-2**63, 2**63 - 1),
+                  **{f"{sign}Int{bits}": ((0, 2**bits - 1) if sign else (-2**(bits - 1), 2**(bits - 1) - 1))
+                     for sign in ("", "U") for bits in (8, 16, 32, 64)}}
+
+
 def value_problem(spec, ref: str, value) -> str | None:
     """What is wrong with setting `ref` (a variable of VariableSpec `spec`) to `value` (type,
-    finiteness, the declared range), or None."""
+    finiteness, the declared range, an enumeration's items), or None."""
     if not spec.settable:
-        return f"{ref} is a {spec.causality}: only parameters and inputs can be set"
-    if spec.type == "Boolean":
+        return (f"{ref} is a {spec.causality} (initial {spec.initial or 'calculated'}): only parameters, inputs and "
+                "variables with an exact or approximate start value (states) can be set")
+    kind = spec.kind
+    if kind == "boolean":
         return None if isinstance(value, bool) else f"{ref} is a Boolean: expected true or false, got {value!r}"
-    if spec.type not in ("Real", "Integer", "Enumeration"):
-        return f"{ref} is a {spec.type}: cosim sets Real, Integer and Boolean variables"
-    integer = spec.type != "Real"
+    if kind == "string":
+        return None if isinstance(value, str) else f"{ref} is a String: expected a quoted string, got {value!r}"
+    if kind == "binary":
+        if isinstance(value, str):
+            try:
+                bytes.fromhex(value)
+                return None
+            except ValueError:
+                pass
+        return f"{ref} is a Binary: expected a string of hexadecimal digits, got {value!r}"
+    if kind == "clock":
+        return f"{ref} is a Clock: cosim does not drive clocks"
+    if kind == "enumeration":
+        names = {name: number for name, number in spec.items}
+        if isinstance(value, str):
+            return None if value in names else f"{ref} is the enumeration {spec.declared_type}: expected one of " \
+                                               f"{sorted(names)} or their values, got {value!r}"
+        if names and isinstance(value, int) and not isinstance(value, bool) and value not in names.values():
+            return (f"{value!r} is not a value of the enumeration {spec.declared_type} of {ref} "
+                    f"({', '.join(f'{n} = {v}' for n, v in spec.items)})")
+    integer = kind != "real"
     what = f"an integer ({ref} is an {spec.type})" if integer else f"a number ({ref} [{spec.unit}] is a Real)"
     problem = number_problem(value, integer=integer, what=what)
     if problem:
         return problem
+    low, high = INTEGER_BOUNDS.get(spec.type, (None, None))
+    if low is not None and not low <= value <= high:
+        return f"{value!r} does not fit {ref}, an {spec.type} ({low} to {high})"
     if (spec.min is not None and value < spec.min) or (spec.max is not None and value > spec.max):
         lo = "-inf" if spec.min is None else f"{spec.min:g}"
         hi = "inf" if spec.max is None else f"{spec.max:g}"

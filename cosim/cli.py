@@ -33,15 +33,18 @@ def _cmd_validate(args) -> int:
             print(f"cosim validate: {exc}", file=sys.stderr)
             return 1
     failed = 0
-    for path in paths:
-        problems = validate(path)
+    for path in paths:  # every FMU is reported on, whatever the one before it did
+        try:
+            problems = validate(path)
+        except Exception as exc:  # a bug of cosim's, not of the FMU: still report the others
+            problems = [f"cosim validate failed on it: {type(exc).__name__}: {exc}"]
         if problems:
             failed += 1
             print(f"{path}: {len(problems)} problem(s)")
             for problem in problems:
                 print(f"  - {problem}")
         else:
-            print(f"{path}: no problems (fmpy validate and a short simulation)")
+            print(f"{path}: no problems (cosim accepts it, fmpy's validation, a short co-simulation)")
     return 1 if failed else 0
 
 
@@ -88,6 +91,8 @@ def _print_summary(result) -> None:
         print(f"warning: {warning}")
     print(f"scenario      {result.scenario.path or result.scenario.name}")
     print(f"status        {result.status}")
+    if result.end is not None:  # a clean end an FMU asked for
+        print(f"ended         {result.end['message']}")
     print(f"simulated     {result.simulated_time:.4g} s in {len(result.frame)} rows")
     print(f"wall time     {result.wall_time:.3f} s  (real-time factor {result.real_time_factor:.0f}x)")
     for key, value in result.metrics.items():
@@ -106,6 +111,32 @@ def _cmd_report(args) -> int:
     from .report import command
 
     return command(args)
+
+
+def _cmd_export_ssp(args) -> int:
+    from .checks import ScenarioError
+    from .ssp import export_ssp
+    from .structure import load
+
+    try:
+        overrides = dict(_parse_assignment(item) for item in args.set or [])
+    except ValueError as exc:
+        print(f"cosim export-ssp: {exc}", file=sys.stderr)
+        return 2
+    try:
+        structure = load(args.scenario, overrides)
+        target = Path(args.output) if args.output else Path(f"{structure.name}.ssp")
+        export_ssp(structure, target)
+    except ScenarioError as exc:
+        print(f"cosim export-ssp: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"cosim export-ssp: cannot write the archive: {exc}", file=sys.stderr)
+        return 1
+    values = sum(len(c.start_values) for c in structure.components.values())
+    print(f"wrote {target}  ({len(structure.components)} FMUs, {len(structure.connections)} connections, "
+          f"{values} start value{'' if values == 1 else 's'}, step {structure.settings.step:g} s)")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -148,7 +179,8 @@ def build_parser() -> argparse.ArgumentParser:
         "output folder. Prints simulated time, wall time, real-time factor and the metrics. Exit code 2 "
         "for a mistake in the scenario, 1 when the simulation fails (results up to the failure are kept).",
     )
-    p.add_argument("scenario", help="scenario file, e.g. scenarios/default.toml")
+    p.add_argument("scenario", help="scenario file, e.g. scenarios/default.toml; or one FMU (model.fmu, run on its "
+                   "DefaultExperiment) or an SSP (system.ssp)")
     p.add_argument("-o", "--output", help="output folder (default: [output].folder, else results/<scenario>)")
     p.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
                    help="override a parameter or a simulation setting (simulation.stop=2.0); repeatable")
@@ -185,6 +217,21 @@ def build_parser() -> argparse.ArgumentParser:
 
     report_arguments(p)
     p.set_defaults(func=_cmd_report)
+
+    p = sub.add_parser(
+        "export-ssp",
+        help="write a scenario of FMUs as an SSP archive (.ssp) for other co-simulation engines",
+        description="Write the FMUs, connections and start values of a scenario as an SSP 1.0 archive: "
+        "SystemStructure.ssd, the FMUs under resources/ and a parameter set (.ssv) per component; the macro "
+        "step and algorithm go into annotations (cosim's, and OSP's that libcosim reads). Python blocks, "
+        "the [reference] profile and events have no SSP form: such a scenario is refused (exit code 2). "
+        "`cosim run FILE.ssp` runs an archive, and a scenario can reference one with ssp = \"FILE.ssp\".",
+    )
+    p.add_argument("scenario", help="scenario file, e.g. a scenario of FMUs only")
+    p.add_argument("-o", "--output", metavar="FILE.ssp", help="the archive to write (default: <scenario>.ssp here)")
+    p.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
+                   help="override a start value or a simulation setting before exporting; repeatable")
+    p.set_defaults(func=_cmd_export_ssp)
 
     from .applications import load_applications
 

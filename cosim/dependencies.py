@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # only as annotations: the master imports nothing from here
-    from .master import Connection
+    from .system import Connection
     from .slaves import Component
 
 

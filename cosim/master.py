@@ -27,62 +27,25 @@ accumulated step by step), reads top to bottom in :meth:`Execution._macro_step`:
    Newton's method on the torn connections until the exchange is consistent; a non-finite output
    stops the run.
 
-The orders and the loops come from :mod:`cosim.dependencies` through the system structure.
-The step loop allocates nothing: every buffer, index array and bound method is prepared in
-:meth:`Execution.__init__` (the plans are :class:`StepPlan` and :class:`FeedthroughPlan` tuples);
-only a system with an algebraic loop pays for its Newton iteration (:class:`LoopPlan`).
-The orders, the step grid and the events come checked from the system structure.
+The orders, loops, step grid and events come checked from the system structure. The step loop
+allocates nothing: every buffer, index array and bound method is prepared in :meth:`Execution.__init__`
+(:class:`StepPlan`, :class:`FeedthroughPlan`); only an algebraic loop pays for Newton (:class:`LoopPlan`).
+An FMU that asks to end the simulation ends the run cleanly, its last row stamped at its last successful time.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable, NamedTuple
 
 import numpy as np
 from scipy.optimize import brentq
 
-from .slaves import Component, ComponentError
+from .slaves import Component, ComponentError, EndRequested, StringTable
 
 if TYPE_CHECKING:
     from .dependencies import AlgebraicLoop
-
-
-@dataclass(frozen=True)
-class Connection:
-    source: str  # component name
-    source_var: str
-    target: str
-    target_var: str
-
-    def __str__(self):
-        return f"{self.source}.{self.source_var} -> {self.target}.{self.target_var}"
-
-
-@dataclass(frozen=True)
-class Event:
-    """Set `component.variable` to `value` at the boundary `step` (t = start + step H), or — a condition
-    event — at the first boundary where `condition` holds (or the first at or past `delay` [s] later)."""
-
-    time: float  # [s]; nan for a condition event
-    component: str
-    variable: str
-    value: float
-    step: int = 0
-    condition: object = None  # cosim.conditions.Condition
-    delay: float = 0.0  # [s]
-
-
-@dataclass
-class Settings:
-    start: float = 0.0  # [s]
-    stop: float = 1.0  # [s]
-    step: float = 1e-3  # [s] macro step H
-    algorithm: str = "gauss-seidel"  # or "jacobi"
-    extrapolation: int = 0  # 0, 1 or 2
-    step_multiples: dict[str, int] = field(default_factory=dict)
-    decimation: int = 1
+    from .system import Event  # the structure's elements (Connection, Event, Settings) live there
 
 
 class SimulationFailed(RuntimeError):
@@ -179,7 +142,7 @@ class Execution:
 
         def is_continuous(key):
             spec = structure.components[key[0]].variables[key[1]]
-            return spec.variability == "continuous" and spec.type == "Real"
+            return spec.variability == "continuous" and spec.kind == "real"
 
         sources.sort(key=lambda key: not is_continuous(key))  # stable: declaration order otherwise
         n_signals = len(sources)
@@ -201,14 +164,16 @@ class Execution:
             comp_name, var = item.split(".", 1)
             rec_by_comp[comp_name].append(var)
         self.n_rows = self.n_steps // settings.decimation + 1
-        self.record = np.full((self.n_rows, len(self.recorded)), np.nan)
+        self.record = np.full((self.n_rows + 1, len(self.recorded)), np.nan)  # + the row of an end request
         self._record_rows = list(self.record)
         self._stage = np.zeros(len(self.recorded))
         self.columns: list[str] = []
 
         # -- bind every component: its input layout (Gauss-Seidel: fresh sources first), outputs, records
         self._plans: dict[str, StepPlan] = {}
+        self.strings = StringTable()  # the texts of String signals, one table for every component
         for comp in self.components:
+            comp.strings = self.strings
             conns = [c for c in connections if c.target == comp.name]
             if gauss_seidel:
                 conns.sort(key=lambda c: position[c.source] >= position[comp.name])  # stable
@@ -275,6 +240,7 @@ class Execution:
         self.fired: list[tuple[float, Event]] = []  # (time the condition held [s], event) of this run
         self._reset_events()
         self.rows_written = 0
+        self.ended: EndRequested | None = None  # an FMU's request to end the simulation, if one came
 
     # -- running --
 
@@ -426,10 +392,12 @@ class Execution:
 
     def run(self, progress=None) -> int:
         """Initialize and run all macro steps; returns the number of recorded rows.
-        Raises SimulationFailed (the rows so far stay in self.record)."""
+        Raises SimulationFailed (the rows so far stay in self.record). An FMU's request to end the
+        simulation ends it there: `ended` says who and when, the last row holds the values then."""
         s = self.settings
         H, t0, n = s.step, s.start, self.n_steps
         self._reset_events()  # a second run replays every event
+        self.ended = None
         try:
             self.initialize()
             for k in range(n):
@@ -437,6 +405,9 @@ class Execution:
                 if progress is not None:
                     progress(k + 1, n)
             self._record_row(n)
+        except EndRequested as end:
+            self.ended = end
+            self._record_end(end)
         except ComponentError as exc:
             raise SimulationFailed(exc, self.rows_written) from exc
         return self.rows_written
@@ -582,19 +553,31 @@ class Execution:
         np.copyto(self._record_rows[k // self.settings.decimation], self._stage)
         self.rows_written = k // self.settings.decimation + 1
 
+    def _record_end(self, end: EndRequested) -> None:
+        """The row of an end request: the values as the components left them, stamped at the requesting
+        FMU's last successful time (it replaces the last row when that is the same time)."""
+        self._stage_values(-1)
+        row = self.rows_written - (1 if self.rows_written and self.times()[self.rows_written - 1] >= end.time else 0)
+        np.copyto(self._record_rows[row], self._stage)
+        self.rows_written = row + 1
+
     def times(self) -> np.ndarray:
         """Time stamps of the recorded rows: t0 + row * decimation * H (from integers), rounded to
         1e-12 s so that row 1900 at H = 1 ms is the double 1.9 (frame.loc[1.9] works)."""
         s = self.settings
-        return np.round(s.start + np.arange(self.n_rows) * (s.decimation * s.step), 12)
+        times = np.round(s.start + np.arange(self.n_rows + 1) * (s.decimation * s.step), 12)
+        if self.ended is not None:
+            times[self.rows_written - 1] = self.ended.time
+        return times
 
-    def close(self) -> None:
-        """Terminate and free every component (extracted FMU folders are removed)."""
-        errors = []
+    def close(self) -> list[str]:
+        """Terminate and free every component (extracted FMU folders are removed); returns what went
+        wrong in the teardown, which costs no result."""
+        problems = []
         for comp in self.components:
             try:
                 comp.close()
-            except Exception as exc:  # close everything, report the first failure
-                errors.append(exc)
-        if errors:
-            raise errors[0]
+            except Exception as exc:  # close everything
+                problems.append(f"{comp.name}: closing failed: {exc}")
+            problems += getattr(comp, "problems", [])
+        return problems

@@ -8,6 +8,7 @@ import io
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 MAX_AXES = 6  # one axis per unit; more units than this share the last axis
 
@@ -67,7 +68,8 @@ def component_figures(frame, title: str = "") -> dict:
     units = frame.attrs.get("units", {})
     by_component: dict[str, list[str]] = {}
     for column in frame.columns:
-        by_component.setdefault(column.partition(".")[0], []).append(column)
+        if pd.api.types.is_numeric_dtype(frame[column]):  # texts (String outputs) are not plotted
+            by_component.setdefault(column.partition(".")[0], []).append(column)
     return {f"{name}.png": signals_figure(frame, columns, units, f"{title} — {name}" if title else name)
             for name, columns in by_component.items()}
 

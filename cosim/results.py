@@ -31,6 +31,7 @@ class Result:
     folder: Path | None = None
     metadata: dict = field(default_factory=dict)  # what metadata.json holds (a result read back)
     fired_events: list = field(default_factory=list)  # condition events that fired: dicts (when, held_s, ...)
+    end: dict | None = None  # an FMU ended the simulation early: component, time_s, message
 
     @property
     def ok(self) -> bool:
@@ -97,8 +98,24 @@ class Result:
                 f"{len(self.metrics)} metrics>")
 
 
-def make_frame(times, values, columns, units: dict[str, str]) -> pd.DataFrame:
+# a recorded variable's column type by its kind (cosim.descriptions.KINDS); Reals stay float64
+COLUMN_DTYPES = {"integer": "int64", "enumeration": "int64", "boolean": "bool"}
+
+
+def make_frame(times, values, columns, units: dict[str, str], kinds: dict[str, str] | None = None,
+               strings=None) -> pd.DataFrame:
+    """The frame of recorded rows (float64, as the master holds them) with each column of its
+    variable's type: Integer and Enumeration int64, Boolean bool, String str (Binary bytes) decoded
+    from the execution's StringTable `strings`."""
     frame = pd.DataFrame(values, index=pd.Index(times, name="time"), columns=columns)
+    for column, kind in (kinds or {}).items():
+        if column not in frame:
+            continue
+        if kind in COLUMN_DTYPES:
+            frame[column] = frame[column].astype(COLUMN_DTYPES[kind])
+        elif kind in ("string", "binary"):
+            frame[column] = pd.Series(strings.decode(frame[column]) if strings is not None else [""] * len(frame),
+                                      index=frame.index, dtype=object)
     frame.attrs["units"] = {c: units.get(c, "1") for c in columns}
     return frame
 
@@ -146,6 +163,8 @@ def write(result: Result, folder: Path, fmt: str = "parquet") -> list[Path]:
         "metrics": result.metrics,
         "warnings": result.warnings,
         "fired_events": result.fired_events,
+        "end": result.end,
+        "notes": list(getattr(structure, "notes", [])),
     }
     meta_file = folder / METADATA_FILE
     meta_file.write_text(json.dumps(meta, indent=2, default=_json_default))
@@ -178,4 +197,4 @@ def read_run(folder: str | Path) -> Result:
     return Result(frame=read_frame(folder), metrics=dict(meta.get("metrics", {})), status=meta.get("status", "ok"),
                   error=meta.get("error"), wall_time=float(meta.get("wall_time_s", 0.0)),
                   warnings=list(meta.get("warnings", [])), folder=folder, metadata=meta,
-                  fired_events=list(meta.get("fired_events", [])))
+                  fired_events=list(meta.get("fired_events", [])), end=meta.get("end"))

@@ -13,7 +13,7 @@ import numpy as np
 from .analysis import analysis_of
 from .master import Execution, SimulationFailed
 from .results import Result, make_frame, write
-from .slaves import Component, ComponentError, FMUSlave, SlaveCache
+from .slaves import Component, ComponentError, SlaveCache, make_slave
 from .scenario import Scenario, ScenarioWarning
 from .structure import SystemStructure, load
 
@@ -56,7 +56,7 @@ def instantiate(structure: SystemStructure, cache: SlaveCache | None = None) -> 
     try:
         for name, spec in structure.components.items():
             if spec.kind == "fmu":
-                components[name] = cache.get(name, spec.model) if cache is not None else FMUSlave(name, spec.model)
+                components[name] = cache.get(name, spec.model) if cache is not None else make_slave(name, spec.model)
             elif spec.profile is not None:
                 components[name] = spec.model.block_class(name, spec.profile)
             else:
@@ -82,13 +82,14 @@ def run(scenario: str | Path | dict | Scenario | SystemStructure, overrides: dic
     structure = structure_of(scenario, _normalise_overrides(overrides, kwargs))
     fmt = fmt or structure.output.format
     folder = Path(output) if output is not None else (structure.output.folder or Path("results") / structure.name)
-    status, error, rows, wall, fired = "ok", None, 0, 0.0, []
-    units = structure.units
+    status, error, rows, wall, fired, end = "ok", None, 0, 0.0, [], None
+    units, teardown = structure.units, []
+    kinds = {ref: structure.variable(ref).kind for ref in structure.recorded}
     try:
         components = instantiate(structure, cache)
     except ComponentError as exc:  # nothing ran: an empty frame, the failure on the record
         status, error = "failed", str(exc)
-        frame = make_frame(np.zeros(0), np.zeros((0, len(structure.recorded))), structure.recorded, units)
+        frame = make_frame(np.zeros(0), np.zeros((0, len(structure.recorded))), structure.recorded, units, kinds)
     else:
         execution = Execution(structure, components)
         started = _time.perf_counter()
@@ -98,13 +99,17 @@ def run(scenario: str | Path | dict | Scenario | SystemStructure, overrides: dic
             except SimulationFailed as exc:
                 status, error, rows = "failed", str(exc), exc.rows
             wall = _time.perf_counter() - started
-            frame = make_frame(execution.times()[:rows], np.array(execution.record[:rows]), execution.columns, units)
+            frame = make_frame(execution.times()[:rows], np.array(execution.record[:rows]), execution.columns, units,
+                               kinds, execution.strings)
             fired = execution.fired_log()
+            if execution.ended is not None:  # an FMU ended the simulation: a clean end, said on the record
+                end = {"component": execution.ended.component, "time_s": execution.ended.time,
+                       "message": str(execution.ended)}
         finally:
-            execution.close()
+            teardown = execution.close()
     result = Result(frame=frame, metrics=analysis_of(structure).metrics(frame, fired), structure=structure, status=status,
-                    error=error,
-                    wall_time=wall, warnings=list(structure.warnings), folder=folder, fired_events=fired)
+                    error=error, wall_time=wall, warnings=list(structure.warnings) + teardown, folder=folder,
+                    fired_events=fired, end=end)
     if write_files:
         result.files = write(result, folder, fmt)
         if plot and len(frame):

@@ -55,8 +55,16 @@ def read(source: str | Path | dict | Scenario, overrides: dict | None = None) ->
         overrides = {**source.overrides, **(overrides or {})}
     elif isinstance(source, dict):
         data, text, path = source, repr(source), None
+    elif isinstance(source, (str, Path)) and "\n" not in str(source) and str(source).endswith(".ssp"):
+        from .ssp import ssp_document  # an SSP archive of FMUs is a scenario of its own
+
+        data, text, path = ssp_document(source)
     else:
         data, text, path = read_toml(source, "scenario file")
+    if "ssp" in data:
+        from .ssp import merge_referenced  # ssp = "FILE.ssp": the archive under the scenario's own tables
+
+        data, text = merge_referenced(data, path, text)
     scenario = Scenario(data=copy.deepcopy(data), path=path, text=text, overrides=dict(overrides or {}),
                         original=copy.deepcopy(data))
     for key, value in scenario.overrides.items():

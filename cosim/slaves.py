@@ -1,4 +1,4 @@
-"""Components the master steps: FMU slaves (any FMI 2.0 Co-Simulation FMU) and Python blocks.
+"""Components the master steps: FMU slaves (any FMI 2.0 or FMI 3.0 Co-Simulation FMU) and Python blocks.
 
 Both look the same to the master (:class:`Component`): named variables with units, a list of
 inputs and outputs bound to numpy buffers the master owns, ``evaluate`` at a communication point
@@ -14,6 +14,7 @@ array (fmpy's convenience ``getReal``/``setReal`` would cost a few microseconds 
 from __future__ import annotations
 
 import ctypes
+import functools
 import shutil
 import tempfile
 from collections import deque
@@ -86,198 +87,476 @@ class Component:
 
 # ---- FMU slaves -----------------------------------------------------------------------------------
 
+
+class EndRequested(Exception):
+    """An FMU asked to end the simulation (fmi2Discard with fmi2Terminated, or fmi3DoStep's
+    terminateSimulation): a clean end at `time` [s], its last successful time."""
+
+    def __init__(self, component: str, time: float, detail: str = ""):
+        self.component, self.time = component, time
+        super().__init__(f"{component} ended the simulation at t = {time:.9g} s{': ' + detail if detail else ''}")
+
+
+class StringTable:
+    """Strings (and FMI 3.0 binaries) as codes: every buffer of the master holds float64, so a String
+    output is published as the code of its text here, and an input set from a code gets its bytes.
+    One table per execution, shared by its components; code 0 is the empty string."""
+
+    def __init__(self):
+        self.values: list = [""]
+        self._codes: dict = {"": 0.0}
+        self._raw: list[bytes] = [b""]
+
+    def code(self, value) -> float:
+        """The code of a str (or bytes, a Binary value)."""
+        code = self._codes.get(value)
+        if code is None:
+            code = float(len(self.values))
+            self._codes[value] = code
+            self.values.append(value)
+            self._raw.append(value if isinstance(value, bytes) else value.encode("utf-8"))
+        return code
+
+    def code_of_bytes(self, raw: bytes | None) -> float:
+        """The code of a C string an FMU returned (UTF-8; NULL is the empty string)."""
+        return self.code(raw.decode("utf-8", "replace") if raw else "")
+
+    def raw(self, code: float) -> bytes:
+        return self._raw[int(code)]
+
+    def decode(self, codes) -> list:
+        """The texts of a column of codes."""
+        return [self.values[int(c)] for c in codes]
+
+
+# FMI type -> (getter, setter, ctypes element type); Enumerations travel as Integer (FMI 2.0) or Int64 (3.0)
+FMI2_TYPES = {
+    "Real": ("fmi2GetReal", "fmi2SetReal", ctypes.c_double),
+    "Integer": ("fmi2GetInteger", "fmi2SetInteger", ctypes.c_int),
+    "Enumeration": ("fmi2GetInteger", "fmi2SetInteger", ctypes.c_int),
+    "Boolean": ("fmi2GetBoolean", "fmi2SetBoolean", ctypes.c_int),
+    "String": ("fmi2GetString", "fmi2SetString", ctypes.c_char_p),
+}
+FMI3_TYPES = {
+    "Float64": ("fmi3GetFloat64", "fmi3SetFloat64", ctypes.c_double),
+    "Float32": ("fmi3GetFloat32", "fmi3SetFloat32", ctypes.c_float),
+    **{name: (f"fmi3Get{name}", f"fmi3Set{name}", ctype) for name, ctype in (
+        ("Int8", ctypes.c_int8), ("UInt8", ctypes.c_uint8), ("Int16", ctypes.c_int16), ("UInt16", ctypes.c_uint16),
+        ("Int32", ctypes.c_int32), ("UInt32", ctypes.c_uint32), ("Int64", ctypes.c_int64),
+        ("UInt64", ctypes.c_uint64))},
+    "Enumeration": ("fmi3GetInt64", "fmi3SetInt64", ctypes.c_int64),
+    "Boolean": ("fmi3GetBoolean", "fmi3SetBoolean", ctypes.c_bool),
+    "String": ("fmi3GetString", "fmi3SetString", ctypes.c_char_p),
+    "Binary": ("fmi3GetBinary", "fmi3SetBinary", ctypes.c_void_p),
+}
+TEXT_TYPES = ("String", "Binary")  # held as StringTable codes
+FMI2_TERMINATED, FMI2_LAST_SUCCESSFUL_TIME = 3, 2  # fmi2StatusKind
+
+
+class _Transfer:
+    """One FMI get or set call over the variables of one type, bound to a float64 view the master
+    owns. The values of the FMU's value references are staged in a typed ctypes array (arrays:
+    all their elements, in order); `positions` say where each of the view's variables sits in it.
+    Float64 variables laid out in order are read and written in place, with no copy."""
+
+    def __init__(self, slave: FMUSlave, vtype: str, specs: list, view: np.ndarray, setting: bool):
+        getter, setter, ctype = slave.TYPES[vtype]
+        self.slave, self.type, self.view, self.fmi3 = slave, vtype, view, slave.fmi_version == "3.0"
+        self.function = slave.function(setter if setting else getter)
+        vrs, sizes, positions = [], {}, []
+        for spec in specs:  # one value reference per scalar or array, its elements consecutive
+            vr = spec.value_reference
+            if vr not in sizes:
+                vrs.append(vr)
+                sizes[vr] = slave.array_size(spec)
+        offsets, total = {}, 0
+        for vr in vrs:
+            offsets[vr] = total
+            total += sizes[vr]
+        positions = [offsets[spec.value_reference] + spec.element for spec in specs]
+        self.n_vr, self.n_values = len(vrs), total
+        self.vrs = (ctypes.c_uint * len(vrs))(*vrs)
+        self.text = vtype in TEXT_TYPES
+        self.in_place = ctype is ctypes.c_double and positions == list(range(total)) and view.flags.c_contiguous
+        if self.in_place:
+            self.values = (ctypes.c_double * total).from_buffer(view)
+        else:
+            self.values = (ctype * total)()
+            self.positions = positions
+            if not self.text:
+                self.numbers = np.ctypeslib.as_array(self.values)
+                self.whole = positions == list(range(total))  # every value, in order: one copy, no gather
+                self.index = np.array(positions, dtype=np.intp)
+                self.picked = np.zeros(len(positions), dtype=self.numbers.dtype)
+            self._keep: dict[int, bytes] = {}  # Binary values handed to the FMU stay alive here
+            for spec, k in zip(specs, positions):  # array elements not set by the master keep their start
+                if spec.start is not None:
+                    self._store(k, slave._c_value(spec, spec.start))
+        if vtype == "Binary":
+            self.sizes = (ctypes.c_size_t * total)()
+        args = (slave.instance, self.vrs, self.n_vr)
+        if vtype == "Binary":
+            args += (self.sizes, self.values, total)
+        elif self.fmi3:
+            args += (self.values, total)
+        else:
+            args += (self.values,)
+        self.call = functools.partial(self.function, *args)  # the C function with its arguments bound
+
+    def get(self) -> int:
+        status = self.call()
+        if status <= 1 and not self.in_place:
+            if self.text:
+                table, view, values = self.slave.strings, self.view, self.values
+                for j, k in enumerate(self.positions):
+                    view[j] = (table.code(ctypes.string_at(values[k], self.sizes[k])) if self.type == "Binary"
+                               else table.code_of_bytes(values[k]))
+            elif self.whole:
+                np.copyto(self.view, self.numbers)  # Int/Boolean to float64
+            else:
+                np.take(self.numbers, self.index, out=self.picked)
+                np.copyto(self.view, self.picked)
+        return status
+
+    def _store(self, k: int, value) -> None:
+        if self.type == "Binary":
+            self._keep[k] = value
+            self.sizes[k] = len(value)
+            value = ctypes.cast(ctypes.c_char_p(value), ctypes.c_void_p).value
+        self.values[k] = value
+
+    def set(self) -> int:
+        if not self.in_place:
+            if self.text:
+                table = self.slave.strings
+                for j, k in enumerate(self.positions):
+                    self._store(k, table.raw(self.view[j]))
+            else:
+                self.numbers[self.index] = self.view
+        return self.call()
+
+
 class FMUSlave(Component):
-    """One instance of an FMI 2.0 Co-Simulation FMU."""
+    """One instance of an FMI 2.0 Co-Simulation FMU (FMI3Slave: FMI 3.0). It follows the FMI state
+    machine: after fmi2Error only fmi2Reset and fmi2FreeInstance are called, after fmi2Fatal nothing."""
 
     LOG_LINES = 20
+    fmi_version = "2.0"
+    TYPES = FMI2_TYPES
+    STATUS = FMI_STATUS
 
     def __init__(self, name: str, model: ModelDescription):
         from fmpy import extract
-        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
         self.name = name
         self.model = model
         self.path = Path(model.path)
         self.variables: dict[str, VariableSpec] = model.variables
         self.feedthrough = dict(model.feedthrough)
-        md = model.fmi
-        self._scalar = {v.name: v for v in md.modelVariables}
         self.log_lines: deque[str] = deque(maxlen=self.LOG_LINES)
-        self._initialized = False
-        self._closed = True  # until instantiated
+        self.strings = StringTable()  # the master gives every component of an execution the same one
+        self.problems: list[str] = []  # what went wrong in the teardown (the results are not touched)
+        self.state = "new"  # instantiated, initialized, error, fatal, freed
         self._unzipdir = tempfile.mkdtemp(prefix=f"cosim-{name}-")
+        self._fmu = None
         try:
             extract(str(self.path), self._unzipdir)
-
-            def logger(env, instance_name, status, category, message):
-                text = message.decode("utf-8", "replace") if message else ""
-                self.log_lines.append(f"[{FMI_STATUS.get(status, status)}] {text}")
-
-            self._logger = fmi2CallbackLoggerTYPE(logger)  # must outlive the instance
-            self._callbacks = fmi2CallbackFunctions()
-            self._callbacks.logger = self._logger
-            self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzipdir,
-                                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-            self._fmu.instantiate(callbacks=self._callbacks)
+            self._instantiate(model.fmi)
         except Exception as exc:
+            if self._fmu is not None:
+                self._fmu.freeLibrary()
             shutil.rmtree(self._unzipdir, ignore_errors=True)
-            raise ComponentError(name, 0.0, "fmi2Instantiate failed", f"{self.path}: {exc}",
+            raise ComponentError(name, 0.0, f"{self._prefix}Instantiate failed", f"{self.path}: {exc}",
                                  list(self.log_lines)) from exc
-        self._closed = False
-        self._component = self._fmu.component
-        dll = self._fmu.dll
-        # raw FMI functions (fmpy has set their argtypes): called without any per-call conversion
-        self._set_real = dll.fmi2SetReal
-        self._get_real = dll.fmi2GetReal
-        self._get_integer = dll.fmi2GetInteger
-        self._do_step = dll.fmi2DoStep
+        self.state = "instantiated"
+        self._now = 0.0  # [s] the FMU's time, for messages
+        self._array_values: dict[int, object] = {}  # FMI 3.0: value reference -> the array's values as set
+
+    _prefix = "fmi2"
+
+    def _log(self, status, message) -> None:
+        text = message.decode("utf-8", "replace") if message else ""
+        self.log_lines.append(f"[{self.STATUS.get(status, status)}] {text}")
+
+    def _instantiate(self, md) -> None:
+        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+        self._logger = fmi2CallbackLoggerTYPE(lambda env, name, status, category, message: self._log(status, message))
+        self._callbacks = fmi2CallbackFunctions()  # both must outlive the instance
+        self._callbacks.logger = self._logger
+        self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzipdir,
+                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        self._fmu.instantiate(callbacks=self._callbacks)
+        self.instance = self._fmu.component
+        self._do_step_function = self.function("fmi2DoStep")
+
+    def function(self, name: str):
+        """The raw FMI function (fmpy has set its argument types): returns the status, never raises."""
+        return self._fmu._functions[name]
+
+    def array_size(self, spec: VariableSpec) -> int:
+        return 1
 
     # -- set-up (not in the hot loop) --
 
     def bind(self, inputs, outputs, output_buffer, recorded, record_buffer):
-        for name in inputs:
-            if self._scalar[name].type != "Real":
-                raise ValueError(f"{self.name}.{name}: only Real inputs can be connected")
         self.inputs, self.outputs = list(inputs), list(outputs)
-        n_in = len(inputs)
-        self.input_values = np.zeros(n_in)
-        self._in_vr = (ctypes.c_uint * max(1, n_in))(*[self._scalar[n].valueReference for n in inputs])
-        self._in_buf = (ctypes.c_double * max(1, n_in)).from_buffer(self.input_values) if n_in else None
-        self._n_in = n_in
-        self._out_real, self._out_int = self._split(outputs, output_buffer)
-        self._rec_real, self._rec_int = self._split(recorded, record_buffer)
+        self.input_values = np.zeros(len(inputs))
+        # inputs in the master's order (fresh ones first): one set call per type, each from its positions
+        self._input_sets = self._transfers(self.inputs, self.input_values, setting=True)
+        self._output_gets = self._transfers(self.outputs, output_buffer, setting=False)
+        self._record_gets = self._transfers(recorded, record_buffer, setting=False)
         self.output_values = output_buffer
 
-    def _split(self, names, buffer):
-        """Buffers for one getReal and one getInteger call that fill `buffer` (Reals in place)."""
-        real_pos = [k for k, n in enumerate(names) if self._scalar[n].type == "Real"]
-        int_pos = [k for k, n in enumerate(names) if self._scalar[n].type != "Real"]
-        real = None
-        if real_pos:
-            if real_pos != list(range(real_pos[0], real_pos[0] + len(real_pos))):
-                raise ValueError("Real variables must come first")  # the master orders them so
-            view = buffer[real_pos[0]:real_pos[-1] + 1]
-            vr = (ctypes.c_uint * len(real_pos))(*[self._scalar[names[k]].valueReference for k in real_pos])
-            real = (vr, len(real_pos), (ctypes.c_double * len(real_pos)).from_buffer(view))
-        integer = None
-        if int_pos:
-            vr = (ctypes.c_uint * len(int_pos))(*[self._scalar[names[k]].valueReference for k in int_pos])
-            values = np.zeros(len(int_pos), dtype=np.int32)
-            integer = (vr, len(int_pos), (ctypes.c_int * len(int_pos)).from_buffer(values), values,
-                       buffer[int_pos[0]:int_pos[-1] + 1])
-        return real, integer
+    def _transfers(self, names, buffer, setting: bool) -> list:
+        """The get (or set) calls that fill `buffer` from (or write it to) the FMU: one per type over
+        the names of that type, which `arrange` made consecutive for the outputs and records."""
+        by_type: dict[str, list[int]] = {}
+        for k, name in enumerate(names):
+            by_type.setdefault(self.variables[name].type, []).append(k)
+        transfers = []
+        for vtype, ks in by_type.items():
+            if setting and ks != list(range(ks[0], ks[0] + len(ks))):
+                view = np.zeros(len(ks))  # inputs of mixed types in the master's order: gathered first
+                transfers.append((_Transfer(self, vtype, [self.variables[names[k]] for k in ks], view, True),
+                                  np.array(ks, dtype=np.intp), view))
+                continue
+            view = buffer[ks[0]:ks[-1] + 1]
+            transfer = _Transfer(self, vtype, [self.variables[names[k]] for k in ks], view, setting)
+            transfers.append((transfer, None, view) if setting else transfer.get if not transfer.in_place
+                             else transfer.call)
+        return transfers
 
     def arrange(self, names):
-        # Reals first: one fmi2GetReal and one fmi2GetInteger call fill the buffer
-        return sorted(names, key=lambda n: self._scalar[n].type != "Real")
+        # grouped by type, Reals (Float64) first: one get call per type fills a consecutive slice
+        order = list(self.TYPES)
+        return sorted(names, key=lambda n: order.index(self.variables[n].type))
+
+    def _failed(self, status: int, what: str, time: float):
+        """Raise the ComponentError of a call that returned fmi2Discard, fmi2Error or fmi2Fatal."""
+        if status >= 4:
+            self.state = "fatal"
+        elif status == 3:
+            self.state = "error"
+        raise ComponentError(self.name, time, self.STATUS.get(status, str(status)), what, list(self.log_lines))
 
     def _check(self, status: int, what: str, time: float) -> None:
-        if status > 1:  # fmi2Discard, fmi2Error, fmi2Fatal
-            raise ComponentError(self.name, time, FMI_STATUS.get(status, str(status)), what, list(self.log_lines))
+        if status > 1:
+            self._failed(status, what, time)
 
     def _set_any(self, name: str, value, time: float) -> None:
-        var = self._scalar.get(name)
-        if var is None:
+        spec = self.variables.get(name)
+        if spec is None:
             raise KeyError(name)
-        vr = (ctypes.c_uint * 1)(var.valueReference)
-        if var.type == "Real":
-            status = self._fmu.fmi2SetReal(self._component, vr, 1, (ctypes.c_double * 1)(float(value)))
-        elif var.type == "Integer":
-            status = self._fmu.fmi2SetInteger(self._component, vr, 1, (ctypes.c_int * 1)(int(value)))
-        elif var.type == "Boolean":
-            status = self._fmu.fmi2SetBoolean(self._component, vr, 1, (ctypes.c_int * 1)(1 if value else 0))
+        getter, setter, ctype = self.TYPES[spec.type]
+        size = self.array_size(spec)
+        values = self._array_values.get(spec.value_reference) if size > 1 else None
+        if values is None:
+            values = (ctype * size)()
+            if size > 1:  # an FMI 3.0 array is set whole: its other elements keep their start values
+                for other in self.variables.values():
+                    if other.value_reference == spec.value_reference and other.start is not None:
+                        values[other.element] = self._c_value(other, other.start)
+                self._array_values[spec.value_reference] = values
+        value_c = self._c_value(spec, value)
+        vr = (ctypes.c_uint * 1)(spec.value_reference)
+        args = [self.instance, vr, 1]
+        if spec.type == "Binary":  # a scalar Binary: its size beside it, the bytes alive over the call
+            values[spec.element] = ctypes.cast(ctypes.c_char_p(value_c), ctypes.c_void_p).value
+            args += [(ctypes.c_size_t * 1)(len(value_c)), values, size]
         else:
-            raise ValueError(f"{self.name}.{name}: type {var.type} cannot be set")
-        self._check(status, f"setting {name} = {value!r}", time)
+            values[spec.element] = value_c
+            args += [values, size] if self.fmi_version == "3.0" else [values]
+        self._check(self.function(setter)(*args), f"setting {name} = {value!r}", time)
+
+    def _c_value(self, spec: VariableSpec, value):
+        if spec.type == "String":
+            return ("" if value is None else str(value)).encode("utf-8")
+        if spec.type == "Binary":
+            return value if isinstance(value, bytes) else bytes.fromhex(str(value or ""))  # start: hex digits
+        if spec.kind == "boolean":
+            return bool(value)
+        return float(value) if spec.kind == "real" else int(value)
 
     def initialize(self, start_time, stop_time, start_values):
-        fmu = self._fmu
-        self._check(fmu.fmi2SetupExperiment(self._component, 0, 0.0, start_time, 1, stop_time),
-                    "fmi2SetupExperiment", start_time)
-        self._check(fmu.fmi2EnterInitializationMode(self._component), "fmi2EnterInitializationMode", start_time)
-        for name, value in start_values.items():
+        """Start values of parameters and of states (initial exact or approx) in the instantiated
+        state, those of inputs in initialization mode (FMI 2.0, 4.2.4; FMI 3.0, 4.2.1)."""
+        self._now = start_time
+        self._setup_experiment(start_time, stop_time)
+        early = {n: v for n, v in start_values.items() if self.variables[n].causality != "input"}
+        for name, value in early.items():
             self._set_any(name, value, start_time)
-        if self._n_in:
-            self._check(self._set_real(self._component, self._in_vr, self._n_in, self._in_buf),
-                        "setting the inputs", start_time)
-        self._check(fmu.fmi2ExitInitializationMode(self._component), "fmi2ExitInitializationMode", start_time)
-        self._initialized = True
-        self._now = start_time  # [s] the FMU's time, for messages
+        self._enter_initialization(start_time, stop_time)
+        for name, value in start_values.items():
+            if name not in early:
+                self._set_any(name, value, start_time)
+        self._push_inputs("setting the inputs", start_time)
+        self._check(self.function(f"{self._prefix}ExitInitializationMode")(self.instance),
+                    f"{self._prefix}ExitInitializationMode", start_time)
+        self.state = "initialized"
         self.read_outputs()
+
+    def _tolerance(self):
+        tolerance = self.model.default_experiment.tolerance
+        return (1, tolerance) if tolerance is not None else (0, 0.0)
+
+    def _setup_experiment(self, start_time, stop_time):
+        defined, tolerance = self._tolerance()
+        self._check(self.function("fmi2SetupExperiment")(self.instance, defined, tolerance, start_time, 1, stop_time),
+                    "fmi2SetupExperiment", start_time)
+
+    def _enter_initialization(self, start_time, stop_time):
+        self._check(self.function("fmi2EnterInitializationMode")(self.instance), "fmi2EnterInitializationMode",
+                    start_time)
 
     def set_value(self, name, value, time):
         self._set_any(name, value, time)
 
     # -- the hot loop --
 
-    def evaluate(self, time):
-        if self._n_in:
-            status = self._set_real(self._component, self._in_vr, self._n_in, self._in_buf)
+    def _push_inputs(self, what, time):
+        for transfer, positions, view in self._input_sets:
+            if positions is not None:
+                self.input_values.take(positions, out=view)
+            status = transfer.set()
             if status > 1:
-                self._check(status, "fmi2SetReal of the inputs", time)
+                self._failed(status, what, time)
+
+    def evaluate(self, time):
+        if self._input_sets:
+            self._push_inputs(f"{self._prefix}Set* of the inputs", time)
         self._now = time
         self.read_outputs()
 
     def do_step(self, time, step):
-        if self._n_in:
-            status = self._set_real(self._component, self._in_vr, self._n_in, self._in_buf)
-            if status > 1:
-                self._check(status, "fmi2SetReal of the inputs", time)
-        status = self._do_step(self._component, time, step, 1)
+        if self._input_sets:
+            self._push_inputs(f"{self._prefix}Set* of the inputs", time)
+        status = self._do_step_function(self.instance, time, step, 1)
         if status > 1:
-            self._check(status, f"fmi2DoStep({time:.9g}, {step:g})", time)
+            self._step_refused(status, time, step)
         self._now = time + step
 
+    def _step_refused(self, status, time, step):
+        """fmi2Discard with fmi2Terminated: the FMU ends the simulation (a clean end, EndRequested);
+        any other Discard, Error or Fatal fails the run."""
+        if status == 2:
+            terminated = ctypes.c_int(0)
+            if (self.function("fmi2GetBooleanStatus")(self.instance, FMI2_TERMINATED, ctypes.byref(terminated)) <= 1
+                    and terminated.value):
+                reached = ctypes.c_double(time)
+                self.function("fmi2GetRealStatus")(self.instance, FMI2_LAST_SUCCESSFUL_TIME, ctypes.byref(reached))
+                self._now = reached.value
+                raise EndRequested(self.name, reached.value, "fmi2DoStep returned fmi2Discard with fmi2Terminated")
+        self._failed(status, f"{self._prefix}DoStep({time:.9g}, {step:g})", time)
+
     def read_outputs(self):
-        real, integer = self._out_real, self._out_int
-        if real is not None:
-            status = self._get_real(self._component, real[0], real[1], real[2])
+        for get in self._output_gets:
+            status = get()
             if status > 1:
-                self._check(status, "fmi2GetReal of the outputs", self._now)
-        if integer is not None:
-            status = self._get_integer(self._component, integer[0], integer[1], integer[2])
-            if status > 1:
-                self._check(status, "fmi2GetInteger of the outputs", self._now)
-            np.copyto(integer[4], integer[3])
+                self._failed(status, f"{self._prefix}Get* of the outputs", self._now)
 
     def record(self):
-        real, integer = self._rec_real, self._rec_int
-        if real is not None:
-            self._get_real(self._component, real[0], real[1], real[2])
-        if integer is not None:
-            self._get_integer(self._component, integer[0], integer[1], integer[2])
-            np.copyto(integer[4], integer[3])
+        for get in self._record_gets:
+            status = get()
+            if status > 1:
+                self._failed(status, f"{self._prefix}Get* of the recorded variables", self._now)
 
     # -- life cycle --
 
     def reset(self):
-        """fmi2Reset: back to the instantiated state, ready for a new initialization (never a second
-        setupExperiment on an initialized FMU)."""
-        if self._initialized:
-            self._fmu.fmi2Terminate(self._component)
-            self._fmu.fmi2Reset(self._component)
-            self._initialized = False
+        """Back to the instantiated state, ready for a new initialization (never a second
+        setupExperiment on an initialized FMU): fmi2Terminate, then fmi2Reset."""
+        if self.state == "fatal":
+            raise ComponentError(self.name, self._now, "fatal", "an FMU instance that returned fatal cannot be reused")
+        if self.state == "initialized":
+            self._teardown_call("Terminate")
+        if self.state in ("initialized", "error", "terminated"):
+            self._teardown_call("Reset")
+            self.state = "instantiated"
         self.log_lines.clear()
+
+    def _teardown_call(self, what: str) -> None:
+        status = self.function(f"{self._prefix}{what}")(self.instance)
+        if status > 1:  # kept as a problem of the run, which keeps its results
+            self.problems.append(f"{self.name}: {self._prefix}{what} returned {self.STATUS.get(status, status)}"
+                                 + (f" ({self.log_lines[-1]})" if self.log_lines else ""))
+            self.state = "fatal" if status >= 4 else "error"
+        else:
+            self.state = "terminated" if what == "Terminate" else self.state
 
     keep_open = False  # True for slaves a sweep worker reuses across runs (see SlaveCache)
 
     def close(self):
-        if self.keep_open:  # reused for the next run: terminate and reset, do not free
+        if self.keep_open and self.state != "fatal":  # reused for the next run: terminate and reset, do not free
             self.reset()
             return
         self.free()
 
     def free(self):
-        if self._closed:
+        if self.state in ("freed", "new"):
             return
-        self._closed = True
         try:
-            if self._initialized:
-                self._fmu.fmi2Terminate(self._component)
+            if self.state == "initialized":
+                self._teardown_call("Terminate")
+            if self.state != "fatal":  # after fatal no function may be called, not even FreeInstance
+                # fmpy's freeInstance also unloads the library: this object must not be used again
+                self._fmu.freeInstance()
         finally:
-            # fmpy's freeInstance also unloads the library: this object must not be used again
-            self._fmu.freeInstance()
+            self.state = "freed"
             shutil.rmtree(self._unzipdir, ignore_errors=True)
+
+
+class FMI3Slave(FMUSlave):
+    """One instance of an FMI 3.0 Co-Simulation FMU: every scalar type and arrays (their elements
+    `name[i]` are variables of their own; a set writes the whole array), without event mode."""
+
+    fmi_version = "3.0"
+    TYPES = FMI3_TYPES
+    STATUS = {k: v.replace("fmi2", "fmi3") for k, v in FMI_STATUS.items()}
+    _prefix = "fmi3"
+
+    def _instantiate(self, md) -> None:
+        from fmpy.fmi3 import FMU3Slave
+
+        self._fmu = FMU3Slave(guid=md.instantiationToken, unzipDirectory=self._unzipdir,
+                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        self._fmu.instantiate(logMessage=lambda env, status, category, message: self._log(status, message))
+        self.instance = self._fmu.component
+        self._do_step_function = self.function("fmi3DoStep")
+        self._event_needed, self._terminate = ctypes.c_bool(False), ctypes.c_bool(False)
+        self._early_return, self._last_time = ctypes.c_bool(False), ctypes.c_double(0.0)
+        self._step_flags = (ctypes.byref(self._event_needed), ctypes.byref(self._terminate),
+                            ctypes.byref(self._early_return), ctypes.byref(self._last_time))
+
+    def array_size(self, spec: VariableSpec) -> int:
+        if spec.array is None:
+            return 1
+        return sum(1 for v in self.variables.values() if v.value_reference == spec.value_reference)
+
+    def _setup_experiment(self, start_time, stop_time):
+        pass  # FMI 3.0 passes the experiment to fmi3EnterInitializationMode
+
+    def _enter_initialization(self, start_time, stop_time):
+        defined, tolerance = self._tolerance()
+        self._check(self.function("fmi3EnterInitializationMode")(self.instance, defined, tolerance, start_time, 1,
+                                                                 stop_time), "fmi3EnterInitializationMode", start_time)
+
+    def do_step(self, time, step):
+        if self._input_sets:
+            self._push_inputs("fmi3Set* of the inputs", time)
+        status = self._do_step_function(self.instance, time, step, True, *self._step_flags)
+        if status > 1:
+            self._failed(status, f"fmi3DoStep({time:.9g}, {step:g})", time)
+        if self._terminate.value:  # the FMU ends the simulation: a clean end at its last successful time
+            self._now = self._last_time.value
+            self.state = "terminated"  # FMI 3.0.2: no fmi3Terminate is required after terminateSimulation
+            raise EndRequested(self.name, self._last_time.value, "fmi3DoStep returned terminateSimulation")
+        self._now = time + step
+
+
+def make_slave(name: str, model: ModelDescription) -> FMUSlave:
+    """The slave of an FMU's model description: FMI 2.0 or FMI 3.0."""
+    return (FMI3Slave if model.fmi_version == "3.0" else FMUSlave)(name, model)
 
 
 class SlaveCache:
@@ -291,7 +570,7 @@ class SlaveCache:
         key = (str(Path(model.path).resolve()), name)
         slave = self._slaves.get(key)
         if slave is None:
-            slave = FMUSlave(name, model)
+            slave = make_slave(name, model)
             slave.keep_open = True
             self._slaves[key] = slave
         else:

@@ -21,19 +21,21 @@ from __future__ import annotations
 import fnmatch
 import math
 import warnings
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
 
 from .checks import join, nearest, value_problem
-from .descriptions import DescriptionError, ModelDescription, VariableSpec, describe_block, read_fmu
-from .dependencies import AlgebraicLoop, feedthrough_plan, stepping_order
-from .master import Connection, Event, Settings
+from .descriptions import NUMERIC_KINDS, DescriptionError, ModelDescription, VariableSpec, describe_block, read_fmu
+from .dependencies import feedthrough_plan, stepping_order
 from .scenario import Scenario, ScenarioWarning, read
+from .system import (AnalysisSpec, ComponentSpec, Connection, Event, OutputSpec, Settings,  # noqa: F401 (re-exported)
+                     SystemStructure)
 from .units import same_dimension
 
 TOP_KEYS = {"title", "description", "connections", "simulation", "components", "reference", "events",
-            "record", "output", "analysis"}
-SIMULATION_KEYS = {"start", "stop", "step", "algorithm", "extrapolation", "order"}
+            "record", "output", "analysis", "ssp"}
+SIMULATION_KEYS = {"start", "stop", "step", "algorithm", "extrapolation", "order", "feedthrough"}
+FEEDTHROUGH = ("evaluate", "delayed")  # FMUs' direct feed-through evaluated at communication points, or not
 COMPONENT_KEYS = {"fmu", "block", "parameters", "step_multiple"}
 EVENT_KEYS = {"time", "when", "delay", "set", "value"}
 RECORD_KEYS = {"variables", "decimation"}
@@ -44,114 +46,19 @@ FORMATS = ("parquet", "csv")
 REFERENCE_COMPONENT = "reference"
 
 
-# ---- the structure ---------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class ComponentSpec:
-    """One component: a model (FMU or block) under a name, with its start values."""
-
-    name: str
-    model: ModelDescription
-    start_values: dict = field(default_factory=dict)
-    step_multiple: int = 1
-    profile: object = None  # the reference profile f(t) of the source component
-
-    @property
-    def variables(self) -> dict[str, VariableSpec]:
-        return self.model.variables
-
-    @property
-    def feedthrough(self) -> dict[str, tuple[str, ...]]:
-        return self.model.feedthrough
-
-    @property
-    def evaluates_at_communication_points(self) -> bool:
-        return self.model.evaluates_at_communication_points
-
-    @property
-    def kind(self) -> str:
-        return self.model.kind
-
-
-@dataclass(frozen=True)
-class OutputSpec:
-    folder: Path | None  # None: results/<scenario name>
-    format: str = "parquet"
-
-
-@dataclass(frozen=True)
-class AnalysisSpec:
-    """Which metric set and figures a run gets, and the signals they read ('component.variable')."""
-
-    kind: str = "generic"
-    signals: dict = field(default_factory=dict)
-
-
-@dataclass
-class SystemStructure:
-    """A validated, instance-free co-simulation: see the module docstring."""
-
-    scenario: Scenario
-    components: dict[str, ComponentSpec]
-    connections: list[Connection]
-    settings: Settings
-    n_steps: int
-    events: list[Event]
-    recorded: list[str]
-    output: OutputSpec
-    analysis: AnalysisSpec
-    feedthrough_order: list[str]  # components evaluated at communication points, in dependency order
-    order: list[str]  # the stepping order (Gauss-Seidel: derived or given; Jacobi: declaration)
-    warnings: list[str] = field(default_factory=list)
-    algebraic_loops: list[AlgebraicLoop] = field(default_factory=list)  # solved at communication points
-
-    @property
-    def name(self) -> str:
-        return self.scenario.name
-
-    @property
-    def title(self) -> str:
-        return str(self.scenario.data.get("title", self.scenario.name))
-
-    def variable(self, ref: str) -> VariableSpec:
-        name, var = ref.split(".", 1)
-        return self.components[name].variables[var]
-
-    @property
-    def units(self) -> dict[str, str]:
-        return {f"{c.name}.{v}": spec.unit for c in self.components.values() for v, spec in c.variables.items()}
-
-    def start_value(self, ref: str):
-        """The value a variable starts with: the scenario's, else the model's start."""
-        name, var = ref.split(".", 1)
-        comp = self.components[name]
-        return comp.start_values.get(var, comp.variables[var].start)
-
-    def value_changes(self, ref: str) -> list[tuple[float, float]]:
-        """(time, value) of every event that sets `ref`, in time order."""
-        name, var = ref.split(".", 1)
-        return [(ev.time, ev.value) for ev in self.events if ev.component == name and ev.variable == var]
-    # (a condition event's time is nan: it happens when its condition holds)
-
-    def variables(self):
-        """Every variable of every component as a DataFrame (component, variable, causality, type,
-        unit, start — the scenario's start value where it gives one —, min, max, description)."""
-        import pandas as pd
-
-        rows = []
-        for comp in self.components.values():
-            for name, spec in comp.variables.items():
-                rows.append({"component": comp.name, "variable": name, "causality": spec.causality,
-                             "variability": spec.variability, "type": spec.type, "unit": spec.unit,
-                             "start": comp.start_values.get(name, spec.start), "min": spec.min, "max": spec.max,
-                             "description": spec.description})
-        return pd.DataFrame(rows)
-
-    def __repr__(self):
-        comps = ", ".join(f"{c.name}={c.model.name}" for c in self.components.values())
-        return (f"<SystemStructure {self.name}: {comps}; {len(self.connections)} connections, "
-                f"{self.n_steps} steps of {self.settings.step:g} s>")
+def connection_problem(left: str, src: VariableSpec, right: str, dst: VariableSpec,
+                       unit_definitions: dict | None = None) -> str | None:
+    """What forbids connecting output `src` to input `dst`, or None: the kinds must agree (Real to
+    Real — Float32 and Float64 alike —, integers to integers, Boolean, String, Binary, an Enumeration
+    to one of the same type), and Real units must measure the same quantity unless one declares none."""
+    if src.kind != dst.kind:
+        return (f"type mismatch: {left} is {src.type}, {right} is {dst.type}; a connection joins variables of one "
+                "kind (Real, integer, Boolean, String, Enumeration)")
+    if src.kind == "enumeration" and src.declared_type != dst.declared_type:
+        return f"type mismatch: {left} is the enumeration {src.declared_type}, {right} is {dst.declared_type}"
+    if src.kind == "real" and src.unit and dst.unit and not same_dimension(src.unit, dst.unit, unit_definitions):
+        return f"unit mismatch: {left} is in [{src.unit}], {right} in [{dst.unit}]"
+    return None
 
 
 # ---- loading -------------------------------------------------------------------------------------
@@ -161,8 +68,33 @@ def load(source: str | Path | dict | Scenario, overrides: dict | None = None) ->
     """Read and check a scenario; no FMU is instantiated (plant FMUs are built when their
     sources changed). Warnings (unconnected inputs, events that never happen) are issued as
     ScenarioWarning and kept in `.warnings`."""
+    if isinstance(source, (str, Path)) and "\n" not in str(source) and str(source).endswith(".fmu"):
+        source = fmu_scenario(source)
     scenario = read(source, overrides)
     return _Loader(scenario).structure()
+
+
+def fmu_scenario(path: str | Path) -> Scenario:
+    """One FMU as a scenario of its own (``cosim run model.fmu``, as ``fmpy simulate`` does): the
+    component named by its model identifier, on its DefaultExperiment; where that gives no stop
+    time 1 s, and no step size 1/500 of the run (fmpy's defaults). Its inputs keep their start values."""
+    from .checks import ScenarioError
+
+    path = Path(path).resolve()
+    try:
+        model = read_fmu(path)
+    except DescriptionError as exc:
+        raise ScenarioError(path, "fmu", f"cannot load FMU: {exc}") from None
+    data = {"title": path.stem, "components": {model.name: {"fmu": str(path)}}, "simulation": {}}
+    experiment = model.default_experiment
+    if experiment.stop is None:
+        data["simulation"]["stop"] = (experiment.start or 0.0) + 1.0
+    if experiment.step is None:
+        data["simulation"]["step"] = ((experiment.stop or data["simulation"]["stop"]) - (experiment.start or 0.0)) / 500
+    text = "\n".join([f'title = "{path.stem}"', "", "[simulation]",
+                      *[f"{key} = {value!r}" for key, value in data["simulation"].items()], "",
+                      f"[components.{model.name}]", f'fmu = "{path}"', ""])
+    return Scenario(data=data, path=path, text=text, overrides={}, original=data)
 
 
 class _Loader:
@@ -170,6 +102,7 @@ class _Loader:
         self.scenario = scenario
         self.check = scenario.checker()
         self.problems: list[str] = []
+        self.notes: list[str] = []  # facts worth keeping with the results (e.g. unit checks skipped)
 
     def warn(self, message: str) -> None:
         self.problems.append(message)
@@ -178,8 +111,9 @@ class _Loader:
     def structure(self) -> SystemStructure:
         check, data = self.check, self.scenario.data
         check.table(data, "", "a scenario", TOP_KEYS)
-        settings, n_steps = self.settings(data.get("simulation", {}))
-        components = self.components(data, n_steps)
+        components = self.components(data)
+        settings, n_steps = self.settings(data.get("simulation", {}), components)
+        self.check_step_multiples(components, n_steps)
         connections, driven = self.connections(data, components)
         for comp in components.values():
             for var, spec in comp.variables.items():
@@ -198,13 +132,17 @@ class _Loader:
         try:
             ft_order, loops = feedthrough_plan(list(components.values()), connections)
         except ValueError as exc:  # an algebraic loop that cannot be iterated, named by its cycle
-            raise check.error("connections", str(exc)) from exc
+            if settings.feedthrough == "evaluate":
+                raise check.error("connections", str(exc)) from exc
+            ft_order, loops = [], []
+        if settings.feedthrough == "delayed":  # libcosim's: outputs read after the step, loops one step late
+            ft_order, loops = [name for name in ft_order if components[name].kind == "block"], []
         order = self.order(data.get("simulation", {}), settings, components, connections, loops)
         structure = SystemStructure(
             scenario=self.scenario, components=components, connections=connections, settings=settings,
             n_steps=n_steps, events=events, recorded=recorded, output=output,
             analysis=AnalysisSpec(), feedthrough_order=ft_order, order=order, warnings=self.problems,
-            algebraic_loops=loops)
+            algebraic_loops=loops, notes=self.notes)
         structure.analysis = self.analysis(data.get("analysis", {}), structure)
         unrecorded = [f"{name} ({ref})" for name, ref in structure.analysis.signals.items() if ref not in recorded
                       and structure.variable(ref).causality != "parameter"]
@@ -215,16 +153,31 @@ class _Loader:
 
     # -- [simulation]
 
-    def settings(self, sim) -> tuple[Settings, int]:
+    def settings(self, sim, components) -> tuple[Settings, int]:
+        """[simulation]; where it is silent, the FMUs' DefaultExperiment: the first FMU's start and
+        stop (in declaration order), the smallest of their step sizes."""
         check = self.check
         check.table(sim, "simulation", "[simulation]", SIMULATION_KEYS)
-        for key in ("stop", "step"):
-            if key not in sim:
-                raise check.error(f"simulation.{key}", "missing; [simulation] needs 'stop' and 'step' [s]",
-                                  line_key="simulation")
-        start = check.number(sim.get("start", 0.0), "simulation.start")
-        stop = check.number(sim["stop"], "simulation.stop")
-        step = check.number(sim["step"], "simulation.step", positive=True)
+        values = {}
+        for key, attribute, pick in (("start", "start", "first"), ("stop", "stop", "first"), ("step", "step", "min")):
+            if key in sim:
+                values[key] = check.number(sim[key], f"simulation.{key}", positive=key == "step")
+                continue
+            offers = [(getattr(c.model.default_experiment, attribute), c.name) for c in components.values()
+                      if c.kind == "fmu" and getattr(c.model.default_experiment, attribute) is not None]
+            if not offers:
+                if key == "start":
+                    values[key] = 0.0
+                    continue
+                raise check.error(f"simulation.{key}", f"missing; [simulation] needs '{key}' [s] (no FMU of the "
+                                  "scenario gives it in a DefaultExperiment)", line_key="simulation")
+            value, source = min(offers) if pick == "min" else offers[0]
+            if key == "step" and not value > 0:
+                raise check.error("simulation.step", f"{source}'s DefaultExperiment stepSize {value} is not positive; "
+                                  "give [simulation] step", line_key="simulation")
+            values[key] = float(value)
+            self.notes.append(f"simulation.{key} = {value:g} s from the DefaultExperiment of {source}")
+        start, stop, step = values["start"], values["stop"], values["step"]
         if stop <= start:
             raise check.error("simulation.stop", f"stop ({stop}) must be after start ({start})")
         n_steps = round((stop - start) / step)
@@ -236,8 +189,9 @@ class _Loader:
         if extrapolation not in (0, 1, 2) or isinstance(extrapolation, bool):
             raise check.error("simulation.extrapolation", f"expected 0 (hold), 1 (linear) or 2 (quadratic), got "
                               f"{extrapolation!r}")
+        feedthrough = check.choice(sim.get("feedthrough", "evaluate"), FEEDTHROUGH, "simulation.feedthrough")
         return Settings(start=float(start), stop=float(stop), step=float(step), algorithm=algorithm,
-                        extrapolation=int(extrapolation)), int(n_steps)
+                        extrapolation=int(extrapolation), feedthrough=feedthrough), int(n_steps)
 
     def order(self, sim, settings, components, connections, loops) -> list[str]:
         if settings.algorithm != "gauss-seidel":
@@ -251,7 +205,7 @@ class _Loader:
 
     # -- [components.*] and [reference]
 
-    def components(self, data, n_steps: int) -> dict[str, ComponentSpec]:
+    def components(self, data) -> dict[str, ComponentSpec]:
         check = self.check
         specs = data.get("components")
         if not specs:
@@ -276,9 +230,6 @@ class _Loader:
                     raise check.error(f"{key}.step_multiple", f"{name} feeds inputs through to outputs directly, so "
                                       "it is evaluated at every communication point: it cannot step only every "
                                       f"{multiple}th macro step")
-                if n_steps % multiple:
-                    raise check.error(f"{key}.step_multiple", f"the run has {n_steps} macro steps, not a whole number "
-                                      f"of {name}'s steps of {multiple}: its last step would end after the stop time")
             params = check.table(spec.get("parameters", {}), f"{key}.parameters", "parameters")
             values = {}
             for var, value in params.items():
@@ -292,6 +243,13 @@ class _Loader:
         if reference is not None:
             components[REFERENCE_COMPONENT] = self.reference(reference, components)
         return components
+
+    def check_step_multiples(self, components, n_steps: int) -> None:
+        for comp in components.values():
+            if n_steps % comp.step_multiple:
+                raise self.check.error(f"components.{comp.name}.step_multiple", f"the run has {n_steps} macro steps, "
+                                       f"not a whole number of {comp.name}'s steps of {comp.step_multiple}: its last "
+                                       "step would end after the stop time")
 
     def fmu(self, name: str, spec) -> ModelDescription:
         from .fmu_build import BuildError, ensure_built, model_identifiers
@@ -362,6 +320,8 @@ class _Loader:
         problem = value_problem(spec, f"{component}.{spec.name}", value)
         if problem:
             raise self.check.error(key, problem)
+        if spec.kind == "enumeration" and isinstance(value, str):  # an item's name: its value
+            return dict(spec.items)[value]
         return value
 
     def variable(self, components, ref, key: str, needle=None, line_key=None) -> tuple[ComponentSpec, str]:
@@ -405,12 +365,12 @@ class _Loader:
                 raise check.error(key, f"{left} is a {src.causality}, not an output", needle, line_key)
             if dst.causality != "input":
                 raise check.error(key, f"{right} is a {dst.causality}, not an input", needle, line_key)
-            if dst.type != "Real" or (src.type == "Real") != (dst.type == "Real"):
-                raise check.error(key, f"type mismatch: {left} is {src.type}, {right} is {dst.type}", needle,
-                                  line_key)
-            if not same_dimension(src.unit, dst.unit):
-                raise check.error(key, f"unit mismatch: {left} is in [{src.unit}], {right} in [{dst.unit}]", needle,
-                                  line_key)
+            problem = connection_problem(left, src, right, dst, {**src_comp.model.units, **dst_comp.model.units})
+            if problem:
+                raise check.error(key, problem, needle, line_key)
+            if src.kind == "real" and "" in (src.unit, dst.unit) and src.unit != dst.unit:
+                self.notes.append(f"{left} -> {right}: units not checked ({left if not src.unit else right} "
+                                  "declares no unit)")
             if right in driven:
                 raise check.error(key, f"input {right} is driven twice: by {driven[right]} and by {left}", needle,
                                   line_key)
@@ -443,8 +403,9 @@ class _Loader:
                                   f"a {spec.variability} {spec.causality}"
                                   f"{', connected from ' + driven[ref] if ref in driven else ''})")
             value = self.value(comp.name, spec, ev["value"], f"{key}.value")
+            value = float(value) if spec.kind == "real" else value  # a bool, an integer, a str as given
             if "when" in ev:
-                events.append(self.condition_event(ev, key, components, comp.name, var, float(value)))
+                events.append(self.condition_event(ev, key, components, comp.name, var, value))
                 continue
             if "delay" in ev:
                 raise check.error(f"{key}.delay", "'delay' belongs to a condition event ('when'); a scheduled "
@@ -457,7 +418,7 @@ class _Loader:
             if abs(settings.start + step * settings.step - time) > 1e-9 * max(1.0, abs(time)):
                 raise check.error(f"{key}.time", f"t = {time} s is not on a macro-step boundary (a multiple of the "
                                   f"step {settings.step} s after the start)")
-            events.append(Event(float(time), comp.name, var, float(value), int(step)))
+            events.append(Event(float(time), comp.name, var, value, int(step)))
         # scheduled events by step (stable: declaration order within a step); condition events after them
         events.sort(key=lambda ev: (ev.condition is not None, ev.step))
         return events
@@ -473,9 +434,9 @@ class _Loader:
             raise check.error(f"{key}.when", str(exc)) from None
         for ref in condition.references:
             self.variable(components, ref, f"{key}.when", needle=ref)
-            if components[ref.split(".", 1)[0]].variables[ref.split(".", 1)[1]].type not in ("Real", "Integer",
-                                                                                            "Boolean"):
-                raise check.error(f"{key}.when", f"{ref} is not a number")
+            spec = components[ref.split(".", 1)[0]].variables[ref.split(".", 1)[1]]
+            if spec.kind not in NUMERIC_KINDS:
+                raise check.error(f"{key}.when", f"{ref} is a {spec.type}, not a number: a condition compares numbers")
         delay = check.number(ev.get("delay", 0.0), f"{key}.delay", minimum=0.0)
         return Event(math.nan, name, var, value, -1, condition=condition, delay=float(delay))
 
@@ -491,7 +452,7 @@ class _Loader:
         if not isinstance(patterns, list):
             raise check.error("record.variables", f"expected a list of 'component.variable' patterns, got {patterns!r}")
         everything = [f"{c.name}.{v}" for c in components.values() for v, s in c.variables.items()
-                      if s.type in ("Real", "Integer", "Boolean")]
+                      if s.kind != "clock"]
         recorded: list[str] = []
         for k, pattern in enumerate(patterns):
             matches = fnmatch.filter(everything, pattern) if isinstance(pattern, str) else []

@@ -39,10 +39,13 @@ UNITS: dict[str, tuple[tuple[int, ...], float]] = {
 }
 
 
-def same_dimension(unit_a: str, unit_b: str) -> bool:
-    """True when the two units measure the same quantity (same SI exponents)."""
+def same_dimension(unit_a: str, unit_b: str, definitions: dict | None = None) -> bool:
+    """True when the two units measure the same quantity on the same scale (same SI exponents and
+    factor: the master exchanges values unconverted). `definitions`: the FMUs' own <UnitDefinitions>,
+    unit -> (exponents, factor), for units this table does not know."""
     if unit_a == unit_b:
         return True
-    if unit_a not in UNITS or unit_b not in UNITS:
+    known = {**(definitions or {}), **UNITS}
+    if unit_a not in known or unit_b not in known:
         return False
-    return UNITS[unit_a][0] == UNITS[unit_b][0] and UNITS[unit_a][1] == UNITS[unit_b][1]
+    return known[unit_a][0] == known[unit_b][0] and known[unit_a][1] == known[unit_b][1]

@@ -1,33 +1,55 @@
-"""`cosim validate`: fmpy's model-description validation plus a short simulation of each FMU."""
+"""`cosim validate`: an FMU is valid when cosim can run it — its model description is one cosim
+accepts (FMI 2.0 or 3.0 Co-Simulation, no clocks), fmpy's validation of it finds nothing, and a short
+co-simulation by cosim's own master (the FMU alone, as ``cosim run model.fmu``) ends with finite outputs."""
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
-from fmpy import read_model_description, simulate_fmu
-from fmpy.validation import validate_fmu
+import numpy as np
+import pandas as pd
+
+SHORT_RUN = 0.1  # [s] of simulated time, at most 100 of the FMU's default steps
 
 
-def validate(path: str | Path, stop_time: float = 0.1, step_size: float = 1e-3) -> list[str]:
-    """Problems found in one FMU; an empty list means it is valid and simulates to finite outputs."""
-    path = str(path)
-    if not Path(path).is_file():
+def validate(path: str | Path) -> list[str]:
+    """Problems found in one FMU; an empty list means `cosim run` accepts it and it simulates to
+    finite outputs. Never raises for a bad FMU: every failure is a problem in the list."""
+    from fmpy.validation import validate_fmu
+
+    from .checks import ScenarioError
+    from .descriptions import DescriptionError, read_fmu
+    from .runner import RunFailed, run
+    from .structure import fmu_scenario
+
+    path = Path(path)
+    if not path.is_file():
         return [f"{path}: no such file"]
     try:
-        problems = list(validate_fmu(path))
-    except Exception as exc:  # not a zip, no modelDescription.xml, ...
-        return [f"not a readable FMU: {exc}"]
+        model = read_fmu(path)  # exactly what a scenario's component accepts
+    except DescriptionError as exc:
+        return [str(exc)]
+    try:
+        problems = [str(p) for p in validate_fmu(str(path))]
+    except Exception as exc:  # fmpy's validator itself failed on this FMU
+        problems = [f"fmpy's validation failed: {exc}"]
     if problems:
         return problems
+    start = model.default_experiment.start or 0.0
+    step = model.default_experiment.step or 1e-3
+    steps = max(1, min(100, round(SHORT_RUN / step)))
     try:
-        description = read_model_description(path)
-        outputs = [v.name for v in description.modelVariables if v.causality == "output"]
-        result = simulate_fmu(path, stop_time=stop_time, step_size=step_size, output=outputs)
-    except Exception as exc:  # an FMU may fail in any way: report, do not crash
-        return [f"simulation of {stop_time} s failed: {exc}"]
-    for name in outputs:
-        values = result[name]
-        if not all(math.isfinite(float(x)) for x in values):
-            problems.append(f"output '{name}' is not finite during the {stop_time} s test simulation")
-    return problems
+        result = run(fmu_scenario(path), {"simulation.start": start, "simulation.step": step,
+                                         "simulation.stop": start + steps * step}, write_files=False)
+    except RunFailed as exc:
+        return [f"a {steps * step:g} s co-simulation failed: {exc}"]
+    except ScenarioError as exc:
+        return [f"cosim cannot set it up: {exc}"]
+    except Exception as exc:  # an FMU may fail in any way: report it, do not crash
+        return [f"a {steps * step:g} s co-simulation failed: {type(exc).__name__}: {exc}"]
+    for column in result.frame.columns:
+        values = result.frame[column]
+        if pd.api.types.is_float_dtype(values) and not np.isfinite(values.to_numpy()).all():
+            bad = values.index[~np.isfinite(values.to_numpy())][0]
+            problems.append(f"'{column}' is not finite at t = {bad:g} s of the test co-simulation")
+    return problems  # an FMU that ends the run early by a terminate request is valid

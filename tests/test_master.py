@@ -464,15 +464,15 @@ class _Closing:
             raise self.error
 
 
-def test_close_closes_every_component_and_reports_the_first_failure():
+def test_close_closes_every_component_and_reports_every_failure():
     from cosim.master import Execution
 
     first, second = RuntimeError("first"), RuntimeError("second")
     components = [_Closing("a"), _Closing("b", first), _Closing("c"), _Closing("d", second)]
     execution = Execution.__new__(Execution)  # only close() is under test: no structure needed
     execution.components = components
-    with pytest.raises(RuntimeError) as info:
-        execution.close()
-    assert info.value is first and all(c.closed for c in components)
+    problems = execution.close()  # a teardown failure costs no result: reported, never raised
+    assert problems == ["b: closing failed: first", "d: closing failed: second"]
+    assert all(c.closed for c in components)
     execution.components = [_Closing("e")]
-    execution.close()  # nothing failed: nothing raised
+    assert execution.close() == []

@@ -11,7 +11,8 @@ def _cmd_build(args) -> int:
     from .fmu_build import MODELS_SRC, BuildError, ensure_built
 
     try:
-        paths = ensure_built(force=args.force, log=print, source_dir=Path(args.models) if args.models else MODELS_SRC)
+        paths = ensure_built(force=args.force, log=print, source_dir=Path(args.models) if args.models else MODELS_SRC,
+                             fmi_version=args.fmi)
     except BuildError as exc:
         print(f"cosim build: {exc}", file=sys.stderr)
         return 1
@@ -28,7 +29,7 @@ def _cmd_validate(args) -> int:
         paths = [Path(p) for p in args.fmus]
     else:
         try:
-            paths = ensure_built(log=print)
+            paths = ensure_built(log=print, fmi_version=args.fmi)
         except BuildError as exc:
             print(f"cosim validate: {exc}", file=sys.stderr)
             return 1
@@ -153,10 +154,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="compile the project's FMUs from models_src/ into fmus/",
         description="Compile every model of models_src/ (a folder with variables.toml, model.c and its "
         "Modelica specification) into fmus/<Model>.fmu (platform binary and C sources inside, through fmpy's "
-        "CMake tooling). Only FMUs whose sources changed are rebuilt (content hash); every command that needs "
-        "the FMUs does this first.",
+        "CMake tooling); with --fmi 3 as FMI 3.0 FMUs into fmus/fmi3/. Only FMUs whose sources changed are "
+        "rebuilt (content hash); every command that needs the FMUs does this first.",
     )
     p.add_argument("--force", action="store_true", help="rebuild all FMUs even if their sources are unchanged")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="FMI version: 2 (FMI 2.0, the default) or 3 (FMI 3.0, into the fmi3/ subfolder; models "
+                   "that build as one version only are left out of the other)")
     p.add_argument("--models", metavar="DIR", help="another folder of model folders of the same shape, e.g. "
                    "tests/models (built into build/test_fmus/; any other into build/fmus/<name>-<hash>/)")
     p.set_defaults(func=_cmd_build)
@@ -169,6 +173,8 @@ def build_parser() -> argparse.ArgumentParser:
         "arguments, the project's FMUs (built first when needed).",
     )
     p.add_argument("fmus", nargs="*", metavar="FMU", help="FMU files to validate (default: the project's FMUs)")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="without FMU files: the project's FMUs of this FMI version (2, the default, or 3)")
     p.set_defaults(func=_cmd_validate)
 
     p = sub.add_parser(

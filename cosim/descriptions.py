@@ -139,6 +139,9 @@ def read_fmu(path: str | Path) -> ModelDescription:
     cached = _FMU_CACHE.get(key)
     if cached is not None:
         return cached
+    declared = _declared_version(path)
+    if declared is not None and not declared.startswith(("2.", "3.")):  # before parsing it by a schema it does not follow
+        raise DescriptionError(f"{path}: FMI {declared}; cosim runs FMI 2.0 and FMI 3.0 Co-Simulation FMUs")
     try:
         md = read_model_description(str(path))
     except Exception as exc:  # not a zip, no modelDescription.xml, invalid XML, ...
@@ -189,6 +192,20 @@ def read_fmu(path: str | Path) -> ModelDescription:
                                    units=units)
     _FMU_CACHE[key] = description
     return description
+
+
+def _declared_version(path: Path) -> str | None:
+    """The fmiVersion attribute of the FMU's modelDescription.xml, or None when it cannot be read."""
+    import zipfile
+    from xml.etree import ElementTree
+
+    try:
+        with zipfile.ZipFile(path) as archive, archive.open("modelDescription.xml") as handle:
+            for _, element in ElementTree.iterparse(handle, events=("start",)):
+                return element.get("fmiVersion")  # the root element's
+    except (OSError, KeyError, zipfile.BadZipFile, ElementTree.ParseError):
+        return None
+    return None
 
 
 def _variable_specs(v, variables: dict, enumerations: dict) -> list[str]:

@@ -1,9 +1,10 @@
-"""Export model sets as FMI 2.0 Co-Simulation FMUs: ``models_src/`` into ``fmus/`` and any other set.
+"""Export model sets as FMI 2.0 and FMI 3.0 Co-Simulation FMUs: ``models_src/`` into ``fmus/`` (FMI
+3.0: ``fmus/fmi3/``) and any other set.
 
 A *model set* is a source directory whose subfolders each hold one model of the same shape::
 
     <set>/<folder>/<Model>.mo      the model in Modelica: the readable specification
-    <set>/<folder>/model.c         its equations for the shared framework (five hooks)
+    <set>/<folder>/model.c         its equations for the shared framework (the hooks of fmu_framework.h)
     <set>/<folder>/variables.toml  the variable table; ``[model] identifier`` names the FMU
     <set>/<folder>/README.md       a short readme
 
@@ -12,15 +13,20 @@ by hand. The FMI framework is ``models_src/framework/`` for every set. Two sets 
 repository: the plant models in ``models_src/`` (built into ``fmus/``) and the small domain-neutral
 test models in ``tests/models/`` (built into ``build/test_fmus/``); any other set builds into
 ``build/fmus/<set name>-<hash of its path>/`` unless an ``out_dir`` is given (:func:`default_out_dir`).
+An FMU is FMI 2.0 unless ``fmi_version=3`` is asked for (``cosim build --fmi 3``): the same model
+identifier from the same sources with the FMI 3.0 layer of the framework (``fmi3_api.c``), into the
+``fmi3/`` subfolder of the set's directory. A model whose table declares ``[model] fmi = [3]`` (it uses
+an FMI 3.0-only type or an array) builds as FMI 3.0 only, one with ``fmi = [2]`` as FMI 2.0 only.
 
-From the variable table this module generates ``model_variables.h`` (the C struct and value
-references), ``model_table.c`` (the table the framework reads) and ``modelDescription.xml``, so the
+From the variable table (read and checked by :mod:`cosim.fmu_table`, which documents its syntax)
+this module generates ``model_variables.h`` (the C struct and value references), ``model_table.c``
+(the table the framework reads) and, through :mod:`cosim.fmu_xml`, ``modelDescription.xml``, so the
 C code and the model description cannot drift apart. The platform binary is compiled by fmpy's
 CMake tooling from the very sources that go into the FMU, which therefore rebuilds elsewhere.
 
-Each FMU is keyed by a content hash of its model folder, the framework and this generator
-(:func:`source_hash`), recorded per output directory: any command that needs the FMUs calls
-:func:`ensure_built`, which rebuilds only those whose hash changed.
+Each FMU is keyed by a content hash of its model folder, the framework files it carries and these
+generators (:func:`source_hash`), recorded per output directory and FMI version: any command that needs
+the FMUs calls :func:`ensure_built`, which rebuilds only those whose hash changed.
 """
 
 from __future__ import annotations
@@ -35,11 +41,10 @@ import tempfile
 import tomllib
 import uuid
 import zipfile
-from dataclasses import dataclass, field
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
-from .units import BASE_UNIT_FIELDS, UNITS
+from . import fmu_xml
+from .fmu_table import FMI_VERSIONS, INT_RANGES, BuildError, ModelTable, Variable, fmi_versions_of, load_table
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS_SRC = ROOT / "models_src"
@@ -49,9 +54,11 @@ TEST_MODELS = ROOT / "tests" / "models"
 TEST_FMU_DIR = ROOT / "build" / "test_fmus"
 HASH_FILE = ".build_hash.json"
 
-SOLVER_METHODS = {"rk4": 1, "sdirk3": 2}
+# ---- code generation ------------------------------------------------------------------------------
 
-_C_TYPES = {"Real": "double", "Integer": "int", "Boolean": "int"}
+_C_TYPES = {"Real": "double", "Integer": "int", "Boolean": "int", "Enumeration": "int", "String": "const char *",
+            "Float32": "float", "Int8": "int8_t", "UInt8": "uint8_t", "Int16": "int16_t", "UInt16": "uint16_t",
+            "UInt32": "uint32_t", "Int64": "int64_t", "UInt64": "uint64_t", "Binary": "FwBinary"}
 _CAUSALITY_C = {
     "parameter": "CAUSALITY_PARAMETER",
     "calculatedParameter": "CAUSALITY_CALCULATED_PARAMETER",
@@ -65,129 +72,41 @@ _VARIABILITY_C = {
     "discrete": "VARIABILITY_DISCRETE",
     "continuous": "VARIABILITY_CONTINUOUS",
 }
-
-
-class BuildError(RuntimeError):
-    """A model source is inconsistent or the compiler failed; the message says where."""
-
-
-@dataclass
-class Variable:
-    name: str
-    type: str
-    causality: str
-    variability: str
-    description: str
-    unit: str = "1"
-    start: float | None = None
-    min: float | None = None
-    max: float | None = None
-    positive: bool = False
-    state: bool = False
-    nominal: float = 1.0
-    depends: list[str] = field(default_factory=list)  # inputs this output feeds through from
-
-    @property
-    def c_type(self) -> str:
-        return _C_TYPES[self.type]
-
-
-@dataclass
-class ModelTable:
-    identifier: str
-    description: str
-    folder: Path
-    variables: list[Variable]
-    feedthrough: bool
-    default_step: float
-
-    @property
-    def states(self) -> list[Variable]:
-        return [v for v in self.variables if v.state]
-
-    def index(self, name: str) -> int:
-        for k, v in enumerate(self.variables):
-            if v.name == name:
-                return k
-        raise KeyError(name)
-
-
-def _default_variability(causality: str, vtype: str) -> str:
-    if causality == "parameter":
-        return "fixed"
-    if causality == "calculatedParameter":
-        return "fixed"
-    return "continuous" if vtype == "Real" else "discrete"
-
-
-def load_table(folder: Path) -> ModelTable:
-    """Read and check ``variables.toml`` of one model folder."""
-    path = folder / "variables.toml"
-    try:
-        data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise BuildError(f"{path}: {exc}") from exc
-    model = data.get("model", {})
-    solver = data.get("solver", {})
-    variables: list[Variable] = []
-    allowed = set(Variable.__dataclass_fields__) - {"variability"} | {"variability"}
-    for k, row in enumerate(data.get("variable", [])):
-        unknown = set(row) - allowed
-        if unknown:
-            raise BuildError(f"{path}: variable #{k + 1} has unknown keys {sorted(unknown)}")
-        vtype = row.get("type", "Real")
-        causality = row["causality"]
-        row = dict(row)
-        row.setdefault("variability", _default_variability(causality, vtype))
-        row.setdefault("type", vtype)
-        if "description" not in row:
-            raise BuildError(f"{path}: variable '{row['name']}' has no description")
-        if vtype == "Real" and "unit" not in row:
-            raise BuildError(f"{path}: variable '{row['name']}' has no unit")
-        var = Variable(**row)
-        if var.unit not in UNITS:
-            raise BuildError(f"{path}: variable '{var.name}': unit '{var.unit}' is not in cosim/units.py")
-        if var.causality in ("parameter", "input") and var.start is None:
-            raise BuildError(f"{path}: {var.causality} '{var.name}' needs a start value")
-        variables.append(var)
-    # every model has the framework's two solver parameters
-    method = solver.get("method", "rk4")
-    variables.append(
-        Variable(
-            "solver_step", "Real", "parameter", "fixed",
-            "internal integrator substep; the macro step is split into ceil(H/solver_step) equal substeps",
-            unit="s", start=float(solver.get("step", 1e-5)), positive=True,
-        )
-    )
-    variables.append(
-        Variable(
-            "solver_method", "Integer", "parameter", "fixed",
-            "internal integrator: 1 = explicit RK4, 2 = L-stable SDIRK3 (Alexander) with Newton",
-            start=float(SOLVER_METHODS[method]), min=1, max=2,
-        )
-    )
-    names = [v.name for v in variables]
-    if len(set(names)) != len(names):
-        raise BuildError(f"{path}: duplicate variable names")
-    for v in variables:
-        for dep in v.depends:
-            if dep not in names:
-                raise BuildError(f"{path}: output '{v.name}' depends on unknown variable '{dep}'")
-    return ModelTable(
-        identifier=model["identifier"],
-        description=model["description"],
-        folder=folder,
-        variables=variables,
-        feedthrough=any(v.depends for v in variables if v.causality == "output"),
-        default_step=float(model.get("default_step", 1e-3)),
-    )
-
-
-# ---- code generation ------------------------------------------------------------------------------
+_INITIAL_C = {None: "INITIAL_NONE", "exact": "INITIAL_EXACT", "approx": "INITIAL_APPROX",
+              "calculated": "INITIAL_CALCULATED"}
 
 
 def _c_double(value: float | None) -> str:
     return "0.0" if value is None else repr(float(value))
+
+
+def _c_value(vtype: str, value) -> str:
+    """A C literal of one value of a float, integer or Boolean type (a member of that type)."""
+    if vtype == "Real":
+        return _c_double(value)
+    if vtype == "Float32":
+        return repr(float(value)) + "f"  # the decimal converted to float by the compiler, as an importer does
+    if vtype == "Boolean":
+        return "1" if value else "0"
+    value = int(value)
+    if vtype == "Int64":
+        return f"INT64_C({value})" if value > -2**63 else "(-INT64_C(9223372036854775807) - 1)"
+    return f"UINT64_C({value})" if vtype == "UInt64" else str(value)
+
+
+def _c_string(text: str) -> str:
+    """A C string literal of ``text`` (UTF-8): printable ASCII as is, the rest as octal escapes; '?'
+    escaped too, so that no trigraph can form."""
+    out = []
+    for byte in text.encode():
+        char = chr(byte)
+        if char in '"\\?':
+            out.append("\\" + char)
+        elif 32 <= byte < 127:
+            out.append(char)
+        else:
+            out.append(f"\\{byte:03o}")
+    return '"' + "".join(out) + '"'
 
 
 def _n_states_lines(table: ModelTable) -> list[str]:
@@ -203,6 +122,13 @@ def _n_states_lines(table: ModelTable) -> list[str]:
     ]
 
 
+def _member_comment(v: Variable) -> str:
+    kind = f"[{v.unit}] " if v.unit else f"{v.declared_type}: " if v.type == "Enumeration" else ""
+    if v.type in ("Binary", *INT_RANGES) and v.type != "Integer":
+        kind = f"{v.type}: {kind}"
+    return f"/* {kind}{v.causality}: {v.description.replace('*/', '* /')} */"
+
+
 def generate_header(table: ModelTable, token: str) -> str:
     lines = [
         f"/* Generated by cosim.fmu_build from {table.folder.name}/variables.toml: do not edit. */",
@@ -215,10 +141,14 @@ def generate_header(table: ModelTable, token: str) -> str:
         f"#define N_STATES_ALLOC {max(1, len(table.states))}",
         f"#define MODEL_FEEDTHROUGH {1 if table.feedthrough else 0}",
         "",
-        "typedef struct {",
     ]
+    if any(v.fmi3_only for v in table.variables):  # include fmu_framework.h first: it defines FwBinary
+        lines += ["#include <stdint.h>", ""]
+    lines.append("typedef struct {")
     for v in table.variables:
-        lines.append(f"    {v.c_type} {v.name}; /* [{v.unit}] {v.causality}: {v.description} */")
+        c_type = _C_TYPES[v.type]
+        dims = "".join(f"[{d}]" for d in v.dimensions or ())
+        lines.append(f"    {c_type}{'' if c_type.endswith('*') else ' '}{v.name}{dims}; {_member_comment(v)}")
     lines.append("} ModelVariables;")
     lines.append("")
     for k, v in enumerate(table.variables):
@@ -234,22 +164,55 @@ def generate_header(table: ModelTable, token: str) -> str:
     return "\n".join(lines)
 
 
+def _start_data(v: Variable) -> tuple[list[str], str]:
+    """The definitions of a variable's start values in its member's C type (FMI 3.0-only types and
+    arrays), and the row's pointer to them ("NULL": the row's `start` or `start_string` serve)."""
+    if not v.fmi3_only or v.start is None:
+        return [], "NULL"
+    name = f"fw_start_{v.name}"
+    if v.type == "Binary":
+        data = bytes.fromhex(v.start)
+        if not data:
+            return [f"static const FwBinary {name}[1] = {{{{NULL, 0}}}};"], name
+        text = ", ".join(f"0x{b:02x}" for b in data)
+        return [f"static const unsigned char fw_bytes_{v.name}[{len(data)}] = {{{text}}};",
+                f"static const FwBinary {name}[1] = {{{{fw_bytes_{v.name}, {len(data)}}}}};"], name
+    values = v.start if isinstance(v.start, list) else [v.start]
+    text = ", ".join(_c_value(v.type, x) for x in values)
+    return [f"static const {_C_TYPES[v.type]} {name}[{len(values)}] = {{{text}}};"], name
+
+
+def _table_row(table: ModelTable, v: Variable, start_data: str) -> str:
+    lo, hi = v.min, v.max
+    if v.type == "Enumeration":  # its item values 1..n bound it
+        lo, hi = 1, len(table.enumerations[v.declared_type])
+    start, start_string = (None, _c_string(v.start or "")) if v.type == "String" else (v.start, "NULL")
+    if start_data != "NULL" or v.type == "Binary":
+        start = None
+    return (
+        f"    {{\"{v.name}\", {_c_string(v.unit)}, TYPE_{v.type.upper()}, {_CAUSALITY_C[v.causality]}, "
+        f"{_VARIABILITY_C[v.variability]}, {_INITIAL_C[v.initial_attr]}, offsetof(ModelVariables, {v.name}), "
+        f"{_c_double(start)}, {start_string}, {_c_double(lo)}, {_c_double(hi)}, {int(lo is not None)}, "
+        f"{int(hi is not None)}, {int(v.positive)}, {v.size}, {start_data}}},"
+    )
+
+
 def generate_table_source(table: ModelTable) -> str:
     lines = [
         f"/* Generated by cosim.fmu_build from {table.folder.name}/variables.toml: do not edit. */",
         "#include <stddef.h>",
         "#include \"fmu_framework.h\"",
         "",
-        "const VariableInfo fw_variables[N_VARIABLES] = {",
     ]
-    for v in table.variables:
-        lines.append(
-            f"    {{\"{v.name}\", \"{v.unit}\", TYPE_{v.type.upper()}, {_CAUSALITY_C[v.causality]}, "
-            f"{_VARIABILITY_C[v.variability]}, offsetof(ModelVariables, {v.name}), {_c_double(v.start)}, "
-            f"{_c_double(v.min)}, {_c_double(v.max)}, {int(v.min is not None)}, {int(v.max is not None)}, "
-            f"{int(v.positive)}}},"
-        )
-    lines.append("};")
+    starts = [_start_data(v) for v in table.variables]
+    for definitions, _ in starts:
+        lines += definitions
+    lines += [
+        *([""] if any(d for d, _ in starts) else []),
+        "const VariableInfo fw_variables[N_VARIABLES] = {",
+        *[_table_row(table, v, pointer) for v, (_, pointer) in zip(table.variables, starts)],
+        "};",
+    ]
     offsets = ", ".join(f"offsetof(ModelVariables, {v.name})" for v in table.states) or "0"
     nominals = ", ".join(_c_double(v.nominal) for v in table.states) or "1.0"
     lines.append(f"const size_t fw_state_offsets[N_STATES_ALLOC] = {{{offsets}}};")
@@ -260,91 +223,24 @@ def generate_table_source(table: ModelTable) -> str:
     return "\n".join(lines)
 
 
-SOURCE_FILES = ["fmu_framework.c", "model.c", "model_table.c"]
+# the framework's sources (models_src/framework/): the core, then one FMI layer per version
+CORE_SOURCES = ["fmu_framework.c", "fmu_memory.c", "fmu_state.c", "fmu_solver.c"]
+API_SOURCES = {2: "fmi2_api.c", 3: "fmi3_api.c"}
 
 
-def _fmt(value: float) -> str:
-    return repr(float(value))
+def source_files(fmi_version: int = 2) -> list[str]:
+    """The C sources an FMU of that FMI version carries and compiles: the framework's core and FMI layer,
+    the model's equations and its generated table."""
+    return [*CORE_SOURCES, API_SOURCES[fmi_version], "model.c", "model_table.c"]
 
 
-def generate_model_description(table: ModelTable, token: str) -> str:
-    units = sorted({v.unit for v in table.variables if v.type == "Real"})
-    out = [
-        '<?xml version="1.0" encoding="UTF-8"?>',
-        "<fmiModelDescription",
-        '  fmiVersion="2.0"',
-        f'  modelName="{table.identifier}"',
-        f'  guid="{token}"',
-        f"  description={quoteattr(table.description)}",
-        '  generationTool="cosim.fmu_build (models_src framework)"',
-        '  variableNamingConvention="structured"',
-        '  numberOfEventIndicators="0">',
-        f'  <CoSimulation modelIdentifier="{table.identifier}" canHandleVariableCommunicationStepSize="true"'
-        ' canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true"'
-        ' providesDirectionalDerivative="false">',
-        "    <SourceFiles>",
-        *[f'      <File name="{name}"/>' for name in SOURCE_FILES],
-        "    </SourceFiles>",
-        "  </CoSimulation>",
-        "  <UnitDefinitions>",
-    ]
-    for unit in units:
-        exps, factor = UNITS[unit]
-        attrs = " ".join(f'{n}="{e}"' for n, e in zip(BASE_UNIT_FIELDS, exps) if e)
-        factor_attr = f' factor="{_fmt(factor)}"' if factor != 1.0 else ""
-        out.append(f'    <Unit name="{unit}"><BaseUnit {attrs}{factor_attr}/></Unit>')
-    out += [
-        "  </UnitDefinitions>",
-        "  <LogCategories>",
-        '    <Category name="logDebug" description="debug messages (when logging is on)"/>',
-        '    <Category name="logWarning" description="warnings"/>',
-        '    <Category name="logDiscard" description="discarded calls"/>',
-        '    <Category name="logError" description="errors: the variable, its value and what was expected"/>',
-        '    <Category name="logFatal" description="fatal errors"/>',
-        "  </LogCategories>",
-        f'  <DefaultExperiment startTime="0.0" stopTime="1.0" stepSize="{_fmt(table.default_step)}"/>',
-        "  <ModelVariables>",
-    ]
-    for k, v in enumerate(table.variables):
-        initial = ""
-        if v.causality in ("output", "local", "calculatedParameter"):
-            initial = ' initial="calculated"'
-        elif v.causality == "parameter":
-            initial = ' initial="exact"'
-        out.append(
-            f'    <ScalarVariable name="{v.name}" valueReference="{k}" description={quoteattr(v.description)}'
-            f' causality="{v.causality}" variability="{v.variability}"{initial}>'
-        )
-        attrs = []
-        if v.type == "Real":
-            attrs.append(f'unit="{v.unit}"')
-        if v.start is not None and v.causality in ("parameter", "input"):
-            start = ("true" if v.start else "false") if v.type == "Boolean" else (
-                str(int(v.start)) if v.type == "Integer" else _fmt(v.start))
-            attrs.append(f'start="{start}"')
-        if v.type != "Boolean":
-            lo = 0.0 if v.positive and v.min is None else v.min
-            if lo is not None:
-                attrs.append(f'min="{int(lo) if v.type == "Integer" else _fmt(lo)}"')
-            if v.max is not None:
-                attrs.append(f'max="{int(v.max) if v.type == "Integer" else _fmt(v.max)}"')
-        if v.type == "Real" and v.state:
-            attrs.append(f'nominal="{_fmt(v.nominal)}"')
-        out.append(f"      <{v.type} {' '.join(attrs)}/>")
-        out.append("    </ScalarVariable>")
-    out += ["  </ModelVariables>", "  <ModelStructure>", "    <Outputs>"]
-    outputs = [(k, v) for k, v in enumerate(table.variables) if v.causality == "output"]
-    for k, v in outputs:
-        deps = " ".join(str(table.index(d) + 1) for d in v.depends)
-        kinds = " ".join("dependent" for _ in v.depends)
-        dep_attr = f' dependencies="{deps}" dependenciesKind="{kinds}"'
-        out.append(f'      <Unknown index="{k + 1}"{dep_attr}/>')
-    out += ["    </Outputs>", "    <InitialUnknowns>"]
-    for k, v in enumerate(table.variables):
-        if v.causality in ("output", "calculatedParameter"):
-            out.append(f'      <Unknown index="{k + 1}"/>')
-    out += ["    </InitialUnknowns>", "  </ModelStructure>", "</fmiModelDescription>", ""]
-    return "\n".join(out)
+SOURCE_FILES = source_files(2)
+
+
+def generate_model_description(table: ModelTable, token: str, fmi_version: int = 2) -> str:
+    if fmi_version == 3:
+        return fmu_xml.generate_model_description_fmi3(table, token)
+    return fmu_xml.generate_model_description(table, token, SOURCE_FILES)
 
 
 # ---- model sets ----------------------------------------------------------------------------------
@@ -359,7 +255,8 @@ def _shown(path: Path) -> str:
         return str(path)
 
 
-def _identifier(toml_path: Path) -> str:
+def _model_data(toml_path: Path) -> tuple[str, tuple[int, ...]]:
+    """A model's identifier and the FMI versions it builds as, from its variables.toml."""
     try:
         data = tomllib.loads(toml_path.read_text())
     except (OSError, tomllib.TOMLDecodeError) as exc:
@@ -367,7 +264,26 @@ def _identifier(toml_path: Path) -> str:
     identifier = data.get("model", {}).get("identifier")
     if not (isinstance(identifier, str) and identifier.isascii() and identifier.isidentifier()):
         raise BuildError(f"{toml_path}: [model] identifier must be a C identifier, got {identifier!r}")
-    return identifier
+    return identifier, fmi_versions_of(toml_path, data.get("model", {}))
+
+
+def _identifier(toml_path: Path) -> str:
+    return _model_data(toml_path)[0]
+
+
+def _check_version(fmi_version) -> int:
+    if fmi_version not in FMI_VERSIONS:
+        raise BuildError(f"FMI version {fmi_version!r}: cosim builds FMI 2.0 (2) and FMI 3.0 (3) FMUs")
+    return fmi_version
+
+
+def _versions_refused(folder: Path, fmi_version: int) -> str | None:
+    """Why the model of `folder` has no build of that FMI version, or None."""
+    versions = _model_data(folder / "variables.toml")[1]
+    if fmi_version in versions:
+        return None
+    return (f"{_identifier(folder / 'variables.toml')} builds as FMI {' and '.join(f'{v}.0' for v in versions)} "
+            f"only ([model] fmi = {list(versions)} in {_shown(folder)}/variables.toml): no FMI {fmi_version}.0 build")
 
 
 def model_folders(source_dir: Path = MODELS_SRC) -> dict[str, Path]:
@@ -386,75 +302,102 @@ def model_folders(source_dir: Path = MODELS_SRC) -> dict[str, Path]:
     return dict(sorted(found.items()))
 
 
-def model_identifiers(source_dir: Path = MODELS_SRC) -> list[str]:
-    """The model identifiers (FMU names) of one set, sorted."""
-    return list(model_folders(source_dir))
+def model_identifiers(source_dir: Path = MODELS_SRC, fmi_version: int | None = None) -> list[str]:
+    """The model identifiers (FMU names) of one set, sorted: all, or those that build as
+    ``fmi_version`` (2 or 3)."""
+    folders = model_folders(source_dir)
+    if fmi_version is None:
+        return list(folders)
+    return [i for i, folder in folders.items() if _versions_refused(folder, _check_version(fmi_version)) is None]
 
 
-def default_out_dir(source_dir: Path = MODELS_SRC) -> Path:
+def default_out_dir(source_dir: Path = MODELS_SRC, fmi_version: int = 2) -> Path:
     """Where a set's FMUs go unless told otherwise: ``fmus/`` for ``models_src/``,
     ``build/test_fmus/`` for ``tests/models/``, else ``build/fmus/<set name>-<8 hex of its path>/``
-    (distinct per set; ``build/`` is not versioned)."""
+    (distinct per set; ``build/`` is not versioned); FMI 3.0 FMUs into its ``fmi3/`` subfolder."""
     source_dir = Path(source_dir).resolve()
     if source_dir == MODELS_SRC:
-        return FMU_DIR
-    if source_dir == TEST_MODELS:
-        return TEST_FMU_DIR
-    tag = hashlib.sha256(str(source_dir).encode()).hexdigest()[:8]
-    return ROOT / "build" / "fmus" / f"{source_dir.name}-{tag}"
+        base = FMU_DIR
+    elif source_dir == TEST_MODELS:
+        base = TEST_FMU_DIR
+    else:
+        tag = hashlib.sha256(str(source_dir).encode()).hexdigest()[:8]
+        base = ROOT / "build" / "fmus" / f"{source_dir.name}-{tag}"
+    return base / "fmi3" if _check_version(fmi_version) == 3 else base
 
 
 # ---- building -------------------------------------------------------------------------------------
 
 
-def source_hash(folder: Path) -> str:
-    """Content hash of everything one FMU is built from: its model folder, the framework, this
-    generator. The folder's path is part of it, so same-named models of two sets differ."""
+# the modules that generate an FMU's sources: part of its content hash
+GENERATOR_FILES = [Path(__file__).resolve().with_name(name)
+                   for name in ("fmu_build.py", "fmu_table.py", "fmu_xml.py", "units.py")]
+
+
+def _framework_files(fmi_version: int = 2) -> list[Path]:
+    """The framework's files an FMU of that version carries: all but the other versions' FMI layers."""
+    others = {name for version, name in API_SOURCES.items() if version != fmi_version}
+    return sorted(p for p in FRAMEWORK_DIR.iterdir() if p.suffix in (".c", ".h") and p.name not in others)
+
+
+def source_hash(folder: Path, fmi_version: int = 2) -> str:
+    """Content hash of everything one FMU is built from: its model folder, the framework files of its
+    FMI version, this generator. The folder's path is part of it, so same-named models of two sets
+    differ."""
     folder = Path(folder).resolve()
     if not folder.is_dir():
         raise BuildError(f"{_shown(folder)}: no such model folder")
-    digest = hashlib.sha256()
+    digest = hashlib.sha256(f"FMI {_check_version(fmi_version)}.0".encode())
     files = sorted(p for p in folder.rglob("*") if p.is_file())
-    files += sorted(p for p in FRAMEWORK_DIR.rglob("*") if p.is_file())
-    for path in files + [Path(__file__).resolve(), Path(__file__).resolve().with_name("units.py")]:
+    for path in files + _framework_files(fmi_version) + GENERATOR_FILES:
         digest.update(_shown(path).encode())
         digest.update(path.read_bytes())
     digest.update(sys.platform.encode())
     return digest.hexdigest()
 
 
-def _instantiation_token(table: ModelTable, model_c: bytes) -> str:
+def _instantiation_token(table: ModelTable, model_c: bytes, fmi_version: int) -> str:
     digest = hashlib.sha256((table.folder / "variables.toml").read_bytes() + model_c)
-    digest.update((FRAMEWORK_DIR / "fmu_framework.c").read_bytes())
-    digest.update((FRAMEWORK_DIR / "fmu_framework.h").read_bytes())
+    for path in _framework_files(fmi_version):
+        digest.update(path.read_bytes())
+    if fmi_version != 2:
+        digest.update(f"FMI {fmi_version}.0".encode())
     return "{" + str(uuid.UUID(digest.hexdigest()[:32])) + "}"
 
 
-def _stage(folder: Path, staging: Path) -> ModelTable:
+def _stage(folder: Path, staging: Path, fmi_version: int) -> ModelTable:
     table = load_table(folder)
+    refused = _versions_refused(folder, fmi_version)
+    if refused:
+        raise BuildError(refused)
     model_c = (folder / "model.c").read_bytes()
-    token = _instantiation_token(table, model_c)
+    token = _instantiation_token(table, model_c, fmi_version)
     sources = staging / "sources"
     sources.mkdir(parents=True)
-    for name in ("fmu_framework.c", "fmu_framework.h"):
-        shutil.copy2(FRAMEWORK_DIR / name, sources / name)
+    for path in _framework_files(fmi_version):
+        shutil.copy2(path, sources / path.name)
     shutil.copy2(folder / "model.c", sources / "model.c")
     (sources / "model_variables.h").write_text(generate_header(table, token))
     (sources / "model_table.c").write_text(generate_table_source(table))
+    if fmi_version == 3:  # FMI 3.0 lists the sources in a build description of their own
+        (sources / "buildDescription.xml").write_text(fmu_xml.generate_build_description(table, source_files(3)))
     docs = staging / "documentation"
     docs.mkdir()
     for path in folder.iterdir():
         if path.suffix in (".mo", ".md", ".toml"):
             shutil.copy2(path, docs / path.name)
-    (staging / "modelDescription.xml").write_text(generate_model_description(table, token))
+    (staging / "modelDescription.xml").write_text(generate_model_description(table, token, fmi_version))
     return table
 
 
 def _compile(staging: Path, build_dir: Path) -> None:
-    """Compile the platform binary with fmpy's CMake project (C99, linked against libm)."""
+    """Compile the platform binary with fmpy's CMake project (C99, linked against libm; on Linux a symbol
+    left undefined is a link error, not a failure when an importer loads the FMU)."""
     from fmpy.build import build_platform_binary
 
     options = {"CMAKE_C_STANDARD:STRING": "99", "CMAKE_C_STANDARD_LIBRARIES:STRING": "-lm"}
+    if sys.platform.startswith("linux"):
+        options["CMAKE_SHARED_LINKER_FLAGS:STRING"] = "-Wl,--no-undefined"
     log = build_dir / "build.log"
     # fmpy runs cmake through subprocess.check_call: capture its output in a log by redirecting fds
     with open(log, "w") as handle:
@@ -489,19 +432,23 @@ def _zip(staging: Path, target: Path) -> None:
     tmp.replace(target)  # atomic: a reader never sees a half-written FMU
 
 
-def build_fmu(folder: Path, out_dir: Path | None = None) -> Path:
-    """Build one FMU from the model folder ``folder`` into ``out_dir`` (default: the set's
-    :func:`default_out_dir`) and return its path. Does not record the content hash: use
-    :func:`ensure_built` for that."""
+def build_fmu(folder: Path, out_dir: Path | None = None, fmi_version: int = 2) -> Path:
+    """Build one FMU (FMI 2.0, or 3.0 with ``fmi_version=3``) from the model folder ``folder`` into
+    ``out_dir`` (default: the set's :func:`default_out_dir` of that version) and return its path.
+    Does not record the content hash: use :func:`ensure_built` for that."""
     folder = Path(folder).resolve()
+    _check_version(fmi_version)
     if not (folder / "variables.toml").is_file():
         raise BuildError(f"{_shown(folder)}/: not a model folder (no variables.toml)")
     identifier = _identifier(folder / "variables.toml")
-    out_dir = Path(out_dir) if out_dir is not None else default_out_dir(folder.parent)
+    refused = _versions_refused(folder, fmi_version)
+    if refused:
+        raise BuildError(refused)
+    out_dir = Path(out_dir) if out_dir is not None else default_out_dir(folder.parent, fmi_version)
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"cosim-build-{identifier}-") as tmp:
         staging = Path(tmp) / identifier
-        _stage(folder, staging)
+        _stage(folder, staging, fmi_version)
         build_dir = Path(tmp) / "build"
         build_dir.mkdir()
         _compile(staging, build_dir)
@@ -517,50 +464,67 @@ def _read_hashes(out_dir: Path) -> dict[str, str]:
         return {}
 
 
-def _stale(out_dir: Path, folders: dict[str, Path], identifiers) -> list[str]:
+def _record_key(identifier: str, fmi_version: int) -> str:
+    """The hash record's key: the identifier (FMI 2.0), with the version for FMI 3.0 (one record per
+    version even where both share an output directory)."""
+    return identifier if fmi_version == 2 else f"{identifier} (FMI {fmi_version}.0)"
+
+
+def _stale(out_dir: Path, folders: dict[str, Path], identifiers, fmi_version: int) -> list[str]:
     recorded = _read_hashes(out_dir)
     return [
         identifier for identifier in identifiers
-        if recorded.get(identifier) != source_hash(folders[identifier])
+        if recorded.get(_record_key(identifier, fmi_version)) != source_hash(folders[identifier], fmi_version)
         or not (out_dir / f"{identifier}.fmu").is_file()
     ]
 
 
 def ensure_built(identifiers=None, out_dir: Path | None = None, force: bool = False, log=None,
-                 source_dir: Path = MODELS_SRC) -> list[Path]:
+                 source_dir: Path = MODELS_SRC, fmi_version: int = 2) -> list[Path]:
     """Build the FMUs of the set ``source_dir`` whose sources changed since their last build
     (content hash, recorded in ``out_dir``) and return the paths of all requested FMUs, in the
-    order requested (default: every model of the set, sorted by identifier). ``out_dir`` defaults
-    to :func:`default_out_dir` of the set. A lock file serialises concurrent builders (pytest
-    workers, sweeps)."""
+    order requested (default: every model of the set that builds as ``fmi_version``, sorted by
+    identifier; one that does not, asked for by name, is an error). ``fmi_version`` 2 (FMI 2.0) or 3
+    (FMI 3.0); ``out_dir`` defaults to :func:`default_out_dir` of the set and version. A lock file
+    serialises concurrent builders (pytest workers, sweeps)."""
     import fcntl
 
+    _check_version(fmi_version)
     folders = model_folders(source_dir)
     if not folders:
         raise BuildError(f"{_shown(source_dir)}/ holds no models (no */variables.toml)")
     if isinstance(identifiers, str):
         identifiers = [identifiers]
-    identifiers = list(identifiers or folders)
+    if not identifiers:
+        identifiers = model_identifiers(source_dir, fmi_version)
+        if not identifiers:
+            raise BuildError(f"no model of {_shown(source_dir)}/ builds as FMI {fmi_version}.0")
+    identifiers = list(identifiers)
     unknown = [i for i in identifiers if i not in folders]
     if unknown:
         raise BuildError(f"unknown model {unknown}; the models of {_shown(source_dir)}/ are {list(folders)}")
-    out_dir = Path(out_dir) if out_dir is not None else default_out_dir(source_dir)
+    for identifier in identifiers:
+        refused = _versions_refused(folders[identifier], fmi_version)
+        if refused:
+            raise BuildError(refused)
+    out_dir = Path(out_dir) if out_dir is not None else default_out_dir(source_dir, fmi_version)
     log = log or (lambda msg: print(msg, file=sys.stderr))
     out_dir.mkdir(parents=True, exist_ok=True)
-    if force or _stale(out_dir, folders, identifiers):
+    version = "" if fmi_version == 2 else f" (FMI {fmi_version}.0)"
+    if force or _stale(out_dir, folders, identifiers, fmi_version):
         with open(out_dir / ".build.lock", "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
             # another process may have built them meanwhile
-            stale = identifiers if force else _stale(out_dir, folders, identifiers)
+            stale = identifiers if force else _stale(out_dir, folders, identifiers, fmi_version)
             for identifier in stale:
-                log(f"building {identifier}.fmu from {_shown(folders[identifier])}/")
-                build_fmu(folders[identifier], out_dir)
+                log(f"building {identifier}.fmu{version} from {_shown(folders[identifier])}/")
+                build_fmu(folders[identifier], out_dir, fmi_version)
                 recorded = _read_hashes(out_dir)
-                recorded[identifier] = source_hash(folders[identifier])
+                recorded[_record_key(identifier, fmi_version)] = source_hash(folders[identifier], fmi_version)
                 (out_dir / HASH_FILE).write_text(json.dumps(recorded, indent=2, sort_keys=True))
     return [out_dir / f"{identifier}.fmu" for identifier in identifiers]
 
 
-def fmu_path(identifier: str, source_dir: Path = MODELS_SRC) -> Path:
+def fmu_path(identifier: str, source_dir: Path = MODELS_SRC, fmi_version: int = 2) -> Path:
     """Path of a built FMU of a set by model identifier, building it first when its sources changed."""
-    return ensure_built([identifier], source_dir=source_dir)[0]
+    return ensure_built([identifier], source_dir=source_dir, fmi_version=fmi_version)[0]

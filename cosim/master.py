@@ -409,6 +409,8 @@ class Execution:
             self.ended = end
             self._record_end(end)
         except ComponentError as exc:
+            if exc.status != "a non-finite output" and not math.isfinite(np.dot(self.outputs, self._zero_probe)):
+                exc = self._non_finite(exc.time, f"; {exc.component} then failed: {exc.status}")  # its source's fault
             raise SimulationFailed(exc, self.rows_written) from exc
         return self.rows_written
 
@@ -473,10 +475,13 @@ class Execution:
 
     def _raise_non_finite(self, k: int, time: float) -> None:
         self._record_row(k)  # keep the row that shows the bad value
+        raise self._non_finite(time)
+
+    def _non_finite(self, time: float, then: str = "") -> ComponentError:
         bad = [f"{name}.{var}" for (name, var), k in self.signal_index.items() if not math.isfinite(self.outputs[k])]
         comp = bad[0].split(".")[0]
-        raise ComponentError(comp, time, "a non-finite output", "non-finite values in " + ", ".join(bad),
-                             list(getattr(self.by_name[comp], "log_lines", [])))
+        return ComponentError(comp, time, "a non-finite output", "non-finite values in " + ", ".join(bad) + then,
+                              list(getattr(self.by_name[comp], "log_lines", [])))
 
     def _reset_events(self) -> None:
         self._staged = -1  # the step whose values the staging row holds (-1: none)
@@ -557,7 +562,9 @@ class Execution:
         """The row of an end request: the values as the components left them, stamped at the requesting
         FMU's last successful time (it replaces the last row when that is the same time)."""
         self._stage_values(-1)
-        row = self.rows_written - (1 if self.rows_written and self.times()[self.rows_written - 1] >= end.time else 0)
+        s = self.settings
+        last = s.start + (self.rows_written - 1) * s.decimation * s.step  # the last recorded row's time [s]
+        row = self.rows_written - (1 if self.rows_written and last >= end.time - 1e-9 * s.step else 0)
         np.copyto(self._record_rows[row], self._stage)
         self.rows_written = row + 1
 

@@ -147,7 +147,7 @@ FMI3_TYPES = {
     "Enumeration": ("fmi3GetInt64", "fmi3SetInt64", ctypes.c_int64),
     "Boolean": ("fmi3GetBoolean", "fmi3SetBoolean", ctypes.c_bool),
     "String": ("fmi3GetString", "fmi3SetString", ctypes.c_char_p),
-    "Binary": ("fmi3GetBinary", "fmi3SetBinary", ctypes.c_void_p),
+    "Binary": ("fmi3GetBinary", "fmi3SetBinary", ctypes.POINTER(ctypes.c_uint8)),  # fmi3Binary
 }
 TEXT_TYPES = ("String", "Binary")  # held as StringTable codes
 FMI2_TERMINATED, FMI2_LAST_SUCCESSFUL_TIME = 3, 2  # fmi2StatusKind
@@ -174,10 +174,13 @@ class _Transfer:
             offsets[vr] = total
             total += sizes[vr]
         positions = [offsets[spec.value_reference] + spec.element for spec in specs]
+        self.offsets = offsets  # value reference -> where its values start
         self.n_vr, self.n_values = len(vrs), total
         self.vrs = (ctypes.c_uint * len(vrs))(*vrs)
         self.text = vtype in TEXT_TYPES
         self.in_place = ctype is ctypes.c_double and positions == list(range(total)) and view.flags.c_contiguous
+        if vtype == "Binary":  # before the start values below, which _store sizes
+            self.sizes = (ctypes.c_size_t * total)()
         if self.in_place:
             self.values = (ctypes.c_double * total).from_buffer(view)
         else:
@@ -189,11 +192,9 @@ class _Transfer:
                 self.index = np.array(positions, dtype=np.intp)
                 self.picked = np.zeros(len(positions), dtype=self.numbers.dtype)
             self._keep: dict[int, bytes] = {}  # Binary values handed to the FMU stay alive here
-            for spec, k in zip(specs, positions):  # array elements not set by the master keep their start
-                if spec.start is not None:
-                    self._store(k, slave._c_value(spec, spec.start))
-        if vtype == "Binary":
-            self.sizes = (ctypes.c_size_t * total)()
+            for spec in slave.variables.values():  # start values: the array elements the master does not set keep theirs
+                if spec.value_reference in offsets and spec.start is not None:
+                    self._store(offsets[spec.value_reference] + spec.element, slave._c_value(spec, spec.start))
         args = (slave.instance, self.vrs, self.n_vr)
         if vtype == "Binary":
             args += (self.sizes, self.values, total)
@@ -222,7 +223,7 @@ class _Transfer:
         if self.type == "Binary":
             self._keep[k] = value
             self.sizes[k] = len(value)
-            value = ctypes.cast(ctypes.c_char_p(value), ctypes.c_void_p).value
+            value = ctypes.cast(ctypes.c_char_p(value), ctypes.POINTER(ctypes.c_uint8))
         self.values[k] = value
 
     def set(self) -> int:
@@ -301,9 +302,14 @@ class FMUSlave(Component):
 
     def bind(self, inputs, outputs, output_buffer, recorded, record_buffer):
         self.inputs, self.outputs = list(inputs), list(outputs)
-        self.input_values = np.zeros(len(inputs))
+        # until the master sets them (during initialization, before any source has a value) the
+        # connected inputs hold their start values: an enumeration's 0 may be no value of it
+        self.input_values = np.array([self._start_code(self.variables[n]) for n in inputs], dtype=float)
         # inputs in the master's order (fresh ones first): one set call per type, each from its positions
         self._input_sets = self._transfers(self.inputs, self.input_values, setting=True)
+        # the usual case, Real inputs only: one C call straight from input_values
+        only = self._input_sets[0] if len(self._input_sets) == 1 else None
+        self._set_inputs = only[0].call if only is not None and only[1] is None and only[0].in_place else None
         self._output_gets = self._transfers(self.outputs, output_buffer, setting=False)
         self._record_gets = self._transfers(recorded, record_buffer, setting=False)
         self.output_values = output_buffer
@@ -345,29 +351,47 @@ class FMUSlave(Component):
             self._failed(status, what, time)
 
     def _set_any(self, name: str, value, time: float) -> None:
+        """Set one variable (start values, events; not in the hot loop). An FMI 3.0 array is set
+        whole: its other elements keep the values last set, their start values at first."""
         spec = self.variables.get(name)
         if spec is None:
             raise KeyError(name)
         getter, setter, ctype = self.TYPES[spec.type]
         size = self.array_size(spec)
-        values = self._array_values.get(spec.value_reference) if size > 1 else None
-        if values is None:
-            values = (ctype * size)()
-            if size > 1:  # an FMI 3.0 array is set whole: its other elements keep their start values
-                for other in self.variables.values():
-                    if other.value_reference == spec.value_reference and other.start is not None:
-                        values[other.element] = self._c_value(other, other.start)
-                self._array_values[spec.value_reference] = values
-        value_c = self._c_value(spec, value)
-        vr = (ctypes.c_uint * 1)(spec.value_reference)
-        args = [self.instance, vr, 1]
-        if spec.type == "Binary":  # a scalar Binary: its size beside it, the bytes alive over the call
-            values[spec.element] = ctypes.cast(ctypes.c_char_p(value_c), ctypes.c_void_p).value
-            args += [(ctypes.c_size_t * 1)(len(value_c)), values, size]
+        stored = self._array_values.get(spec.value_reference)
+        if stored is None:
+            stored = ((ctype * size)(), (ctypes.c_size_t * size)(), {})  # values, Binary sizes, Binary bytes
+            for other in self.variables.values():
+                if size > 1 and other.value_reference == spec.value_reference and other.start is not None:
+                    self._store_value(stored, other, other.start)
+            if size > 1:
+                self._array_values[spec.value_reference] = stored
+        self._store_value(stored, spec, value)
+        values, sizes, _ = stored
+        for transfer, _, _ in getattr(self, "_input_sets", ()):  # an array's elements the master does not set
+            if size > 1 and spec.value_reference in transfer.offsets and not transfer.in_place:
+                transfer._store(transfer.offsets[spec.value_reference] + spec.element, self._c_value(spec, value))
+        args = [self.instance, (ctypes.c_uint * 1)(spec.value_reference), 1]
+        if spec.type == "Binary":
+            args += [sizes, values, size]
         else:
-            values[spec.element] = value_c
             args += [values, size] if self.fmi_version == "3.0" else [values]
         self._check(self.function(setter)(*args), f"setting {name} = {value!r}", time)
+
+    def _store_value(self, stored, spec: VariableSpec, value) -> None:
+        values, sizes, alive = stored
+        value_c = self._c_value(spec, value)
+        if spec.type == "Binary":  # its size beside it, its bytes alive as long as the array
+            alive[spec.element], sizes[spec.element] = value_c, len(value_c)
+            value_c = ctypes.cast(ctypes.c_char_p(value_c), ctypes.POINTER(ctypes.c_uint8))
+        values[spec.element] = value_c
+
+    def _start_code(self, spec: VariableSpec) -> float:
+        if spec.start is None:
+            return 0.0
+        if spec.type in TEXT_TYPES:
+            return self.strings.code(bytes.fromhex(spec.start) if spec.type == "Binary" else spec.start)
+        return float(spec.start)
 
     def _c_value(self, spec: VariableSpec, value):
         if spec.type == "String":
@@ -382,10 +406,10 @@ class FMUSlave(Component):
         """Start values of parameters and of states (initial exact or approx) in the instantiated
         state, those of inputs in initialization mode (FMI 2.0, 4.2.4; FMI 3.0, 4.2.1)."""
         self._now = start_time
-        self._setup_experiment(start_time, stop_time)
         early = {n: v for n, v in start_values.items() if self.variables[n].causality != "input"}
-        for name, value in early.items():
+        for name, value in early.items():  # before fmi2SetupExperiment, as the standard's example does
             self._set_any(name, value, start_time)
+        self._setup_experiment(start_time, stop_time)
         self._enter_initialization(start_time, stop_time)
         for name, value in start_values.items():
             if name not in early:
@@ -422,15 +446,21 @@ class FMUSlave(Component):
             if status > 1:
                 self._failed(status, what, time)
 
-    def evaluate(self, time):
-        if self._input_sets:
+    def _push_inputs_fast(self, time):
+        if self._set_inputs is not None:
+            status = self._set_inputs()
+            if status > 1:
+                self._failed(status, f"{self._prefix}Set* of the inputs", time)
+        elif self._input_sets:
             self._push_inputs(f"{self._prefix}Set* of the inputs", time)
+
+    def evaluate(self, time):
+        self._push_inputs_fast(time)
         self._now = time
         self.read_outputs()
 
     def do_step(self, time, step):
-        if self._input_sets:
-            self._push_inputs(f"{self._prefix}Set* of the inputs", time)
+        self._push_inputs_fast(time)
         status = self._do_step_function(self.instance, time, step, 1)
         if status > 1:
             self._step_refused(status, time, step)
@@ -542,8 +572,7 @@ class FMI3Slave(FMUSlave):
                                                                  stop_time), "fmi3EnterInitializationMode", start_time)
 
     def do_step(self, time, step):
-        if self._input_sets:
-            self._push_inputs("fmi3Set* of the inputs", time)
+        self._push_inputs_fast(time)
         status = self._do_step_function(self.instance, time, step, True, *self._step_flags)
         if status > 1:
             self._failed(status, f"fmi3DoStep({time:.9g}, {step:g})", time)
@@ -569,6 +598,9 @@ class SlaveCache:
     def get(self, name: str, model: ModelDescription) -> FMUSlave:
         key = (str(Path(model.path).resolve()), name)
         slave = self._slaves.get(key)
+        if slave is not None and slave.state in ("fatal", "freed"):  # freed after a fatal error: a new instance
+            slave.free()
+            slave = None
         if slave is None:
             slave = make_slave(name, model)
             slave.keep_open = True

@@ -242,7 +242,23 @@ class _Loader:
         reference = data.get("reference")
         if reference is not None:
             components[REFERENCE_COMPONENT] = self.reference(reference, components)
+        self.capabilities(components)
         return components
+
+    def capabilities(self, components) -> None:
+        """The FMUs' capability flags that decide whether the scenario can run at all."""
+        by_file: dict = {}
+        for comp in components.values():
+            if comp.kind == "fmu":
+                by_file.setdefault(comp.model.path, []).append(comp.name)
+        for path, names in by_file.items():
+            flags = components[names[0]].model.fmi.coSimulation
+            if len(names) > 1 and flags.canBeInstantiatedOnlyOncePerProcess:
+                raise self.check.error(f"components.{names[1]}.fmu", f"{path.name} can be instantiated only once per "
+                                       f"process (canBeInstantiatedOnlyOncePerProcess), and {names} use it")
+            if flags.needsExecutionTool:
+                raise self.check.error(f"components.{names[0]}.fmu", f"{path.name} needs its execution tool "
+                                       "(needsExecutionTool): it is a tool coupling, not a self-contained FMU")
 
     def check_step_multiples(self, components, n_steps: int) -> None:
         for comp in components.values():
@@ -368,9 +384,9 @@ class _Loader:
             problem = connection_problem(left, src, right, dst, {**src_comp.model.units, **dst_comp.model.units})
             if problem:
                 raise check.error(key, problem, needle, line_key)
-            if src.kind == "real" and "" in (src.unit, dst.unit) and src.unit != dst.unit:
-                self.notes.append(f"{left} -> {right}: units not checked ({left if not src.unit else right} "
-                                  "declares no unit)")
+            if src.kind == "real" and "" in (src.unit, dst.unit):
+                unitless = " and ".join(ref for ref, spec in ((left, src), (right, dst)) if not spec.unit)
+                self.notes.append(f"{left} -> {right}: units not checked ({unitless} declares no unit)")
             if right in driven:
                 raise check.error(key, f"input {right} is driven twice: by {driven[right]} and by {left}", needle,
                                   line_key)

@@ -125,10 +125,22 @@ def plant_fmus():
 @pytest.fixture(scope="session")
 def test_fmus():
     """The domain-neutral test FMUs of tests/models/ (a mass, a spring-damper, a unilateral spring),
-    built into build/test_fmus/ when their sources changed: {"Mass": path, ...}."""
-    identifiers = model_identifiers(TEST_MODELS)
+    built into build/test_fmus/ when their sources changed: {"Mass": path, ...}; FMI 2.0, so without
+    the FMI 3.0-only Fmi3Types."""
+    identifiers = model_identifiers(TEST_MODELS, fmi_version=2)
     return {identifier: str(path)
             for identifier, path in zip(identifiers, ensure_built(identifiers, source_dir=TEST_MODELS))}
+
+
+@pytest.fixture(scope="session")
+def fmi3_fmus():
+    """The FMI 3.0 builds of the plant (fmus/fmi3/) and of the test models TypesFeedthrough and the
+    FMI 3.0-only Fmi3Types (build/test_fmus/fmi3/), built when their sources changed: {identifier: path}."""
+    plant = model_identifiers(fmi_version=3)
+    paths = dict(zip(plant, ensure_built(plant, fmi_version=3)))
+    tests = ["Fmi3Types", "TypesFeedthrough"]
+    paths.update(zip(tests, ensure_built(tests, source_dir=TEST_MODELS, fmi_version=3)))
+    return {identifier: str(path) for identifier, path in paths.items()}
 
 
 def on_linear_spring(scenario_text: str) -> str:
@@ -149,12 +161,12 @@ def hand_set(controller: str, component: str = "controller") -> dict:
     return {f"{component}.{name}": value for name, value in hand_defaults(controller).items()}
 
 
-def fmu(identifier: str) -> str:
+def fmu(identifier: str, fmi_version: int = 2) -> str:
     """One FMU by model identifier, a plant model of models_src/ or a test model of tests/models/
-    (built on demand), for test modules that need only their own."""
+    (built on demand), for test modules that need only their own; FMI 2.0, or 3.0 with fmi_version=3."""
     if identifier in model_identifiers(TEST_MODELS):
-        return str(ensure_built([identifier], source_dir=TEST_MODELS)[0])
-    return str(ensure_built([identifier])[0])
+        return str(ensure_built([identifier], source_dir=TEST_MODELS, fmi_version=fmi_version)[0])
+    return str(ensure_built([identifier], fmi_version=fmi_version)[0])
 
 
 @pytest.fixture

@@ -24,7 +24,7 @@ from cosim.fmu_build import (
 )
 
 PLANT_MODELS = ["CablePlant", "GearTrain", "ServoMotor"]
-TEST_MODEL_IDS = ["Mass", "SpringDamper", "UnilateralSpring"]
+TEST_MODEL_IDS = ["Mass", "SpringDamper", "TypesFeedthrough", "UnilateralSpring"]
 
 # Mass and SpringDamper defaults (tests/models/*/variables.toml): m 1 kg, k 100 N/m, d 1 N.s/m, x0 0.1 m
 M, K, D, X0 = 1.0, 100.0, 1.0, 0.1
@@ -87,15 +87,19 @@ def test_build_is_skipped_when_sources_are_unchanged(tmp_path):
     ensure_built(["ServoMotor"], out_dir=tmp_path, log=messages.append)
     assert len(messages) == 2  # a missing FMU is rebuilt
     hashes = {source_hash(folder) for folder in [*model_folders().values(), *model_folders(TEST_MODELS).values()]}
-    assert len(hashes) == 6
+    assert len(hashes) == 8
 
 
 def test_model_sets_are_discovered_from_their_variable_tables(tmp_path):
     assert model_identifiers() == PLANT_MODELS  # the framework folder has no variable table
     assert model_folders() == {"CablePlant": MODELS_SRC / "cable_plant", "GearTrain": MODELS_SRC / "gear_train",
                                "ServoMotor": MODELS_SRC / "servo_motor"}
-    assert model_folders(TEST_MODELS) == {"Mass": TEST_MODELS / "mass", "SpringDamper": TEST_MODELS / "spring_damper",
+    assert model_folders(TEST_MODELS) == {"Fmi3Types": TEST_MODELS / "fmi3_types", "Mass": TEST_MODELS / "mass",
+                                          "SpringDamper": TEST_MODELS / "spring_damper",
+                                          "TypesFeedthrough": TEST_MODELS / "types_feedthrough",
                                           "UnilateralSpring": TEST_MODELS / "unilateral_spring"}
+    assert model_identifiers(TEST_MODELS, fmi_version=2) == TEST_MODEL_IDS  # Fmi3Types is FMI 3.0 only
+    assert model_identifiers(TEST_MODELS, fmi_version=3) == ["Fmi3Types", *TEST_MODEL_IDS]
     assert default_out_dir() == FMU_DIR == ROOT / "fmus"
     assert default_out_dir(TEST_MODELS) == TEST_FMU_DIR == ROOT / "build" / "test_fmus"
     other = default_out_dir(tmp_path)
@@ -103,7 +107,8 @@ def test_model_sets_are_discovered_from_their_variable_tables(tmp_path):
     with pytest.raises(BuildError, match=r"unknown model \['Mass'\]; the models of models_src/ are "
                                          r"\['CablePlant', 'GearTrain', 'ServoMotor'\]"):
         ensure_built(["Mass"], out_dir=tmp_path)
-    with pytest.raises(BuildError, match=r"\['Mass', 'SpringDamper', 'UnilateralSpring'\]"):
+    with pytest.raises(BuildError, match=r"\['Fmi3Types', 'Mass', 'SpringDamper', 'TypesFeedthrough', "
+                                         r"'UnilateralSpring'\]"):
         ensure_built(["ServoMotor"], out_dir=tmp_path, source_dir=TEST_MODELS)
     # a set of one's own: any folder of model folders; two folders with one identifier are an error
     own = tmp_path / "set"
@@ -143,6 +148,8 @@ def test_test_models_build_into_their_own_folder_and_validate(test_fmus):
             assert {o.variable.name for o in md.outputs} == {"f", "contact_stiffness"}
             assert all({d.name for d in o.dependencies} == {"x"} for o in md.outputs)
             assert names["stiffness_scale"].variability == "tunable"
+        elif identifier == "TypesFeedthrough":  # every type: tests/test_types_fmu.py
+            assert {v.type for v in md.modelVariables} == {"Real", "Integer", "Boolean", "String", "Enumeration"}
         else:  # the two outputs are the states: no feed-through
             assert {o.variable.name for o in md.outputs} == {"x", "v"}
             assert all(not o.dependencies for o in md.outputs)

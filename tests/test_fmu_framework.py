@@ -1,6 +1,7 @@
 """The shared FMI 2.0 framework, exercised through each of the three plant FMUs: FMU state save and
-restore, serialization, invalid parameters and wrong-state calls (fmi2Error, never a crash), and
-agreement with a second independent importer (libcosimpy, OSP libcosim)."""
+restore, serialization, invalid parameters and wrong-state calls (fmi2Error, never a crash), the error
+state's ways out, and agreement with a second independent importer (libcosimpy, OSP libcosim). Every
+FMI type, the faults and the model-requested end: tests/test_types_fmu.py."""
 
 from __future__ import annotations
 
@@ -106,6 +107,29 @@ def test_wrong_state_and_wrong_variables_are_errors(fmu_instance, identifier):
     inst.slave.doStep(0.0, 1e-3)  # still usable
     inst.slave.terminate()
 
+
+
+@pytest.mark.parametrize("identifier", MODELS)
+def test_the_error_state_admits_diagnostics_restore_and_reset_only(fmu_instance, identifier):
+    """FMI 2.0 after an fmi2Error of the model: get (for diagnostics), fmi2SetFMUstate to a state taken
+    before, fmi2Reset and fmi2FreeInstance; not fmi2Terminate, a set or a step."""
+    name, value = CASES[identifier]["invalid"]
+    inst = fmu_instance(identifier, initialize=False)
+    inst.slave.setupExperiment(startTime=0.0)
+    inst.slave.enterInitializationMode()
+    before = inst.slave.getFMUstate()
+    inst.set(name, value)
+    _refused(inst.slave.exitInitializationMode)
+    assert inst.get(name) == value
+    for call, args in ((inst.slave.terminate, ()), (inst.set, (name, 1.0)), (inst.slave.doStep, (0.0, 1e-3))):
+        _refused(call, *args)
+        assert "in state 'error'" in inst.messages[-1][1], inst.messages
+    inst.slave.setFMUstate(before)  # initialization mode again, before the invalid value
+    inst.slave.freeFMUstate(before)
+    assert inst.get(name) != value
+    inst.set_values(CASES[identifier]["inputs"])
+    inst.slave.exitInitializationMode()
+    run_steps(inst, 3, 1e-3, 0.0)
 
 def test_invalid_call_does_not_crash_a_fresh_process():
     """The same misuse in a separate interpreter: it must end normally (no segfault), and close()

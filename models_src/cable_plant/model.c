@@ -158,7 +158,7 @@ static Contact contact(const ModelVariables *v, double unevenness) {
     return c;
 }
 
-fmi2Status model_check_parameters(ModelInstance *m) {
+FwStatus model_check_parameters(ModelInstance *m) {
     const ModelVariables *v = &m->v;
     /* the table already checks signs and ranges; repeated here where a value is physically invalid */
     if (!(v->insulation_thickness > 0.0)) return fw_invalid(m, "insulation_thickness", v->insulation_thickness, "must be > 0");
@@ -182,7 +182,7 @@ fmi2Status model_check_parameters(ModelInstance *m) {
         return fw_invalid(m, "steel_core_diameter", v->steel_core_diameter, "must be smaller than conductor_diameter");
     if (!(v->steel_strand_diameter <= v->steel_core_diameter))
         return fw_invalid(m, "steel_strand_diameter", v->steel_strand_diameter, "must not exceed steel_core_diameter");
-    return fmi2OK;
+    return FW_OK;
 }
 
 /* Paper Eq. 9, EI = sum E_i I_i about the cable axis. A ring of n strands of area A at radius r
@@ -254,4 +254,12 @@ void model_update_outputs(ModelInstance *m, double t) {
     v->plastic_depth = c.plastic_depth;
     v->conductor_damage = c.conductor_damage;
     v->unevenness = c.unevenness;
+}
+
+FwStatus model_on_call(ModelInstance *m, FwCall call, const char *function, const VariableInfo *variable) {
+    (void)m; /* no call of the FMI is the model's concern */
+    (void)call;
+    (void)function;
+    (void)variable;
+    return FW_OK;
 }

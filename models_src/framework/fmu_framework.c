@@ -1,766 +1,624 @@
-/* Shared FMI 2.0 Co-Simulation framework (see fmu_framework.h). C99. */
+/* The instance of the shared framework, independent of the FMI version (see fmu_core.h): its state
+ * machine, get/set of every type with checks (the memory of String and Binary variables: fmu_memory.c).
+ * C99. */
 #include <float.h>
+#include <limits.h>
 #include <math.h>
 #include <stdarg.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmu_framework.h"
-
-extern const VariableInfo fw_variables[N_VARIABLES];   /* generated: model_table.c */
-extern const size_t fw_state_offsets[N_STATES_ALLOC];  /* generated: model_table.c */
-
-#define SNAPSHOT_MAGIC 0x57534653u /* "WSFS" */
-#define NEWTON_MAX_ITER 12
-#define MAX_SUBSTEP_HALVINGS 12
+#include "fmu_core.h"
 
 /* ---- small helpers ---------------------------------------------------------------------------- */
 
-void fw_log(const ModelInstance *m, fmi2Status status, const char *fmt, ...) {
+void fw_log(const ModelInstance *m, FwStatus status, const char *fmt, ...) {
     static const char *categories[] = {"logDebug", "logWarning", "logDiscard", "logError", "logFatal"};
     char message[1024];
     va_list args;
-    if (!m || !m->logger) return;
-    if (status == fmi2OK && !m->logging_on) return;
+    if (!m || !m->log_message) return;
+    /* counted so that a failure nobody explained gets a message (model_failed); the instance itself
+     * is never const, only the view a hook has of it */
+    if (status >= FW_ERROR) ((ModelInstance *)m)->errors_logged++;
+    if (status == FW_OK && !m->logging_on) return;
     va_start(args, fmt);
     vsnprintf(message, sizeof message, fmt, args);
     va_end(args);
-    /* Importers written in Python cannot read C varargs, so the message is passed pre-formatted as
-     * the format string itself; a '%' in it would then be read as a conversion, hence replaced. */
-    {
-        char *p;
-        for (p = message; *p; p++)
-            if (*p == '%') *p = '#';
-    }
-    m->logger(m->env, m->instance_name, status, categories[status <= fmi2Fatal ? status : fmi2Fatal], message);
+    m->log_message(m, status, categories[status <= FW_FATAL ? status : FW_FATAL], message);
 }
 
 double fw_smooth_sign(double x, double scale) { return tanh(x / scale); }
 
-fmi2Status fw_invalid(const ModelInstance *m, const char *name, double value, const char *expected) {
-    fw_log(m, fmi2Error, "invalid value %g for variable '%s': %s", value, name, expected);
-    return fmi2Error;
+FwStatus fw_invalid(const ModelInstance *m, const char *name, double value, const char *expected) {
+    fw_log(m, FW_ERROR, "invalid value %g for variable '%s': %s", value, name, expected);
+    return FW_ERROR;
 }
 
-static double *real_at(ModelInstance *m, const VariableInfo *info) {
-    return (double *)((char *)&m->v + info->offset);
+double fw_time_tolerance(double t) { return 1e-9 * fmax(1.0, fabs(t)); }
+
+int fw_time_reached(double t, double t_event) { return t >= t_event - fw_time_tolerance(t_event); }
+
+void fw_terminate_at(ModelInstance *m, double t_end, const char *reason) {
+    m->end_time = t_end;
+    snprintf(m->end_reason, sizeof m->end_reason, "%s", reason ? reason : "");
 }
 
-static int *int_at(ModelInstance *m, const VariableInfo *info) { return (int *)((char *)&m->v + info->offset); }
+static FwStatus worst(FwStatus a, FwStatus b) { return a > b ? a : b; }
 
-static double value_of(ModelInstance *m, const VariableInfo *info) {
-    return info->type == TYPE_REAL ? *real_at(m, info) : (double)*int_at(m, info);
+static void *field_at(ModelVariables *v, const VariableInfo *info) { return (char *)v + info->offset; }
+
+size_t fw_member_size(VariableType type) {
+    switch (type) {
+    case TYPE_REAL: return sizeof(double);
+    case TYPE_FLOAT32: return sizeof(float);
+    case TYPE_INT8: case TYPE_UINT8: return 1;
+    case TYPE_INT16: case TYPE_UINT16: return 2;
+    case TYPE_UINT32: return 4;
+    case TYPE_INT64: case TYPE_UINT64: return 8;
+    case TYPE_STRING: return sizeof(const char *);
+    case TYPE_BINARY: return sizeof(FwBinary);
+    default: return sizeof(int); /* Integer, Boolean, Enumeration */
+    }
 }
 
-static void set_start_values(ModelInstance *m) {
+static int int_backed(VariableType type) {
+    return type == TYPE_INTEGER || type == TYPE_BOOLEAN || type == TYPE_ENUMERATION;
+}
+
+static int floating(VariableType type) { return type == TYPE_REAL || type == TYPE_FLOAT32; }
+
+/* Element k of a numeric member as a number (for the limit checks). */
+static double number_at(const void *field, VariableType type, size_t k) {
+    switch (type) {
+    case TYPE_REAL: return ((const double *)field)[k];
+    case TYPE_FLOAT32: return ((const float *)field)[k];
+    case TYPE_INT8: return ((const int8_t *)field)[k];
+    case TYPE_UINT8: return ((const uint8_t *)field)[k];
+    case TYPE_INT16: return ((const int16_t *)field)[k];
+    case TYPE_UINT16: return ((const uint16_t *)field)[k];
+    case TYPE_UINT32: return ((const uint32_t *)field)[k];
+    case TYPE_INT64: return (double)((const int64_t *)field)[k];
+    case TYPE_UINT64: return (double)((const uint64_t *)field)[k];
+    default: return ((const int *)field)[k];
+    }
+}
+
+/* "'name' [unit]", or "'name'" for a variable without a unit: how messages name a variable. */
+static const char *named(const VariableInfo *info, char *buffer, size_t size) {
+    if (info->unit[0]) snprintf(buffer, size, "'%s' [%s]", info->name, info->unit);
+    else snprintf(buffer, size, "'%s'", info->name);
+    return buffer;
+}
+
+/* ---- the instance ----------------------------------------------------------------------------- */
+
+static FwStatus set_start_values(ModelInstance *m) {
     size_t k;
     memset(&m->v, 0, sizeof m->v);
     for (k = 0; k < N_VARIABLES; k++) {
         const VariableInfo *info = &fw_variables[k];
-        if (info->type == TYPE_REAL) *real_at(m, info) = info->start;
-        else *int_at(m, info) = (int)info->start;
-    }
-}
-
-static fmi2Status check_state(ModelInstance *m, const char *function, unsigned int allowed) {
-    if (!m) return fmi2Error;
-    if (!(allowed & (1u << m->state))) {
-        static const char *names[] = {"instantiated", "initialization mode", "step mode", "terminated", "error"};
-        fw_log(m, fmi2Error, "%s must not be called in state '%s'", function, names[m->state]);
-        return fmi2Error;
-    }
-    return fmi2OK;
-}
-
-#define ST(s) (1u << (s))
-#define ANY_LIVE (ST(MODEL_INSTANTIATED) | ST(MODEL_INITIALIZATION_MODE) | ST(MODEL_STEP_MODE) | ST(MODEL_TERMINATED))
-
-/* A value-reference is the variable's row in the table; check it and its type. */
-static const VariableInfo *lookup(ModelInstance *m, fmi2ValueReference vr, VariableType type, const char *function) {
-    static const char *type_names[] = {"Real", "Integer", "Boolean"};
-    if (vr >= N_VARIABLES) {
-        fw_log(m, fmi2Error, "%s: unknown value reference %u", function, (unsigned)vr);
-        return NULL;
-    }
-    if (fw_variables[vr].type != type) {
-        fw_log(m, fmi2Error, "%s: variable '%s' (value reference %u) is not of type %s", function,
-               fw_variables[vr].name, (unsigned)vr, type_names[type]);
-        return NULL;
-    }
-    return &fw_variables[vr];
-}
-
-static fmi2Status check_limits(ModelInstance *m, const VariableInfo *info, double value) {
-    if (value != value || (info->type == TYPE_REAL && !isfinite(value))) {
-        fw_log(m, fmi2Error, "invalid value %g for variable '%s' [%s]: not a finite number", value, info->name,
-               info->unit);
-        return fmi2Error;
-    }
-    if (info->positive && !(value > 0.0)) {
-        fw_log(m, fmi2Error, "invalid value %g for variable '%s' [%s]: must be > 0", value, info->name, info->unit);
-        return fmi2Error;
-    }
-    if ((info->has_min && value < info->min) || (info->has_max && value > info->max)) {
-        fw_log(m, fmi2Error, "invalid value %g for variable '%s' [%s]: must lie in [%g, %g]", value, info->name,
-               info->unit, info->has_min ? info->min : -DBL_MAX, info->has_max ? info->max : DBL_MAX);
-        return fmi2Error;
-    }
-    return fmi2OK;
-}
-
-/* May this variable be set now? FMI 2.0, section 4.2.4: inputs always; fixed parameters before the
- * end of initialization; tunable parameters also in step mode; outputs and locals never. */
-static fmi2Status check_settable(ModelInstance *m, const VariableInfo *info) {
-    int settable = 0;
-    switch (info->causality) {
-    case CAUSALITY_INPUT: settable = 1; break;
-    case CAUSALITY_PARAMETER:
-        settable = m->state != MODEL_STEP_MODE || info->variability == VARIABILITY_TUNABLE;
-        break;
-    default: settable = 0;
-    }
-    if (!settable) {
-        fw_log(m, fmi2Error, "variable '%s' cannot be set %s", info->name,
-               info->causality == CAUSALITY_PARAMETER ? "after initialization (it is a fixed parameter)"
-                                                       : "(it is computed by the model)");
-        return fmi2Error;
-    }
-    return fmi2OK;
-}
-
-static fmi2Status check_all_parameters(ModelInstance *m) {
-    size_t k;
-    for (k = 0; k < N_VARIABLES; k++) {
-        const VariableInfo *info = &fw_variables[k];
-        if (info->causality == CAUSALITY_PARAMETER || info->causality == CAUSALITY_INPUT) {
-            if (check_limits(m, info, value_of(m, info)) != fmi2OK) return fmi2Error;
-        }
-    }
-    if (m->v.solver_method != SOLVER_RK4 && m->v.solver_method != SOLVER_SDIRK3) {
-        fw_log(m, fmi2Error, "invalid value %d for variable 'solver_method': 1 (RK4) or 2 (SDIRK3) expected",
-               m->v.solver_method);
-        return fmi2Error;
-    }
-    return model_check_parameters(m);
-}
-
-static void refresh_outputs(ModelInstance *m) {
-    model_update_outputs(m, m->time);
-    m->outputs_stale = 0;
-}
-
-/* ---- the integrator --------------------------------------------------------------------------- */
-
-static void gather_states(const ModelInstance *m, double *x) {
-    size_t k;
-    for (k = 0; k < N_STATES; k++) x[k] = *(const double *)((const char *)&m->v + fw_state_offsets[k]);
-}
-
-static void scatter_states(ModelInstance *m, const double *x) {
-    size_t k;
-    for (k = 0; k < N_STATES; k++) *(double *)((char *)&m->v + fw_state_offsets[k]) = x[k];
-}
-
-static int all_finite(const double *x) {
-    size_t k;
-    for (k = 0; k < N_STATES; k++)
-        if (!isfinite(x[k])) return 0;
-    return 1;
-}
-
-static int rk4_step(const ModelInstance *m, double t, double h, double *x) {
-    double k1[N_STATES_ALLOC], k2[N_STATES_ALLOC], k3[N_STATES_ALLOC], k4[N_STATES_ALLOC], z[N_STATES_ALLOC];
-    size_t i;
-    model_derivatives(m, t, x, k1);
-    for (i = 0; i < N_STATES; i++) z[i] = x[i] + 0.5 * h * k1[i];
-    model_derivatives(m, t + 0.5 * h, z, k2);
-    for (i = 0; i < N_STATES; i++) z[i] = x[i] + 0.5 * h * k2[i];
-    model_derivatives(m, t + 0.5 * h, z, k3);
-    for (i = 0; i < N_STATES; i++) z[i] = x[i] + h * k3[i];
-    model_derivatives(m, t + h, z, k4);
-    for (i = 0; i < N_STATES; i++) x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-    return all_finite(x);
-}
-
-/* LU factorisation with partial pivoting of the n x n matrix a (row-major), in place. */
-static int lu_factor(double *a, int *pivot, size_t n) {
-    size_t i, j, k;
-    for (k = 0; k < n; k++) {
-        size_t p = k;
-        for (i = k + 1; i < n; i++)
-            if (fabs(a[i * n + k]) > fabs(a[p * n + k])) p = i;
-        if (a[p * n + k] == 0.0) return 0;
-        pivot[k] = (int)p;
-        if (p != k)
-            for (j = 0; j < n; j++) {
-                double tmp = a[k * n + j];
-                a[k * n + j] = a[p * n + j];
-                a[p * n + j] = tmp;
+        void *field = field_at(&m->v, info);
+        if (fw_owned(info)) {
+            const FwBinary *binary = (const FwBinary *)info->start_data;
+            const char *text = info->start_string ? info->start_string : "";
+            if (!(binary ? fw_owned_assign(&m->v, info, binary->data, binary->size)
+                         : fw_owned_assign(&m->v, info, (const unsigned char *)text, strlen(text)))) {
+                fw_out_of_memory(m, "start values");
+                return FW_FATAL;
             }
-        for (i = k + 1; i < n; i++) {
-            a[i * n + k] /= a[k * n + k];
-            for (j = k + 1; j < n; j++) a[i * n + j] -= a[i * n + k] * a[k * n + j];
-        }
+        } else if (info->start_data)
+            memcpy(field, info->start_data, fw_member_size(info->type) * info->n_elements);
+        else if (info->type == TYPE_REAL) *(double *)field = info->start;
+        else if (int_backed(info->type)) *(int *)field = (int)info->start;
+        /* the other types without start_data start at 0 (memset) */
     }
-    return 1;
+    return FW_OK;
 }
 
-static void lu_solve(const double *a, const int *pivot, size_t n, double *b) {
-    size_t i, j;
-    for (i = 0; i < n; i++) {
-        double tmp = b[pivot[i]];
-        b[pivot[i]] = b[i];
-        b[i] = tmp;
-        for (j = 0; j < i; j++) b[i] -= a[i * n + j] * b[j];
-    }
-    for (i = n; i-- > 0;) {
-        for (j = i + 1; j < n; j++) b[i] -= a[i * n + j] * b[j];
-        b[i] /= a[i * n + i];
-    }
-}
-
-/* Newton iteration matrix I - h*gamma*J, LU-factorised; reused over the substeps of one macro step
- * and refreshed when Newton fails to converge with it (or the substep changed). Work space only:
- * rebuilt at the start of every doStep, so results never depend on earlier steps' matrices. */
-typedef struct {
-    double lu[N_STATES_ALLOC * N_STATES_ALLOC];
-    int pivot[N_STATES_ALLOC];
-    double h;    /* substep it was built for; 0 = none */
-    int fresh;   /* built at the current state */
-} IterationMatrix;
-
-static int build_iteration_matrix(const ModelInstance *m, double t, double h, const double *x, const double *f0,
-                                  IterationMatrix *im) {
-    static const double g = 0.43586652150845899942;
-    double f1[N_STATES_ALLOC], xp[N_STATES_ALLOC];
-    size_t i, j;
-    const size_t n = N_STATES;
-    for (j = 0; j < n; j++) {
-        double dx = 1e-7 * fmax(fabs(x[j]), fw_state_nominals[j]);
-        memcpy(xp, x, sizeof xp);
-        xp[j] += dx;
-        model_derivatives(m, t, xp, f1);
-        for (i = 0; i < n; i++) im->lu[i * n + j] = -h * g * (f1[i] - f0[i]) / dx;
-    }
-    for (i = 0; i < n; i++) im->lu[i * n + i] += 1.0;
-    im->h = h;
-    im->fresh = 1;
-    return lu_factor(im->lu, im->pivot, n);
-}
-
-/* Alexander's three-stage SDIRK: L-stable, stiffly accurate, order 3 (Hairer & Wanner, IV.6).
- * Each stage solves z = x + h*sum(a_ij k_j) + h*gamma*f(z) by simplified Newton with the
- * finite-difference iteration matrix (see IterationMatrix). */
-static int sdirk3_step(const ModelInstance *m, double t, double h, double *x, IterationMatrix *im) {
-    static const double g = 0.43586652150845899942;
-    const double b1 = -(6.0 * g * g - 16.0 * g + 1.0) / 4.0;
-    const double b2 = (6.0 * g * g - 20.0 * g + 5.0) / 4.0;
-    const double a[3][3] = {{g, 0.0, 0.0}, {(1.0 - g) / 2.0, g, 0.0}, {b1, b2, g}};
-    const double c[3] = {g, (1.0 + g) / 2.0, 1.0};
-    double f0[N_STATES_ALLOC], k[3][N_STATES_ALLOC], z[N_STATES_ALLOC], base[N_STATES_ALLOC];
-    double residual[N_STATES_ALLOC];
-    size_t i, j, s;
-    const size_t n = N_STATES;
-
-    model_derivatives(m, t, x, f0);
-    for (;;) {
-        int failed = 0;
-        if (im->h != h && !build_iteration_matrix(m, t, h, x, f0, im)) return 0;
-        for (s = 0; s < 3 && !failed; s++) {
-            int iter, converged = 0;
-            for (i = 0; i < n; i++) {
-                base[i] = x[i];
-                for (j = 0; j < s; j++) base[i] += h * a[s][j] * k[j][i];
-                z[i] = base[i] + h * g * (s == 0 ? f0[i] : k[s - 1][i]); /* predictor */
-            }
-            for (iter = 0; iter < NEWTON_MAX_ITER && !converged; iter++) {
-                model_derivatives(m, t + c[s] * h, z, k[s]);
-                for (i = 0; i < n; i++) residual[i] = base[i] + h * g * k[s][i] - z[i];
-                lu_solve(im->lu, im->pivot, n, residual);
-                converged = 1;
-                for (i = 0; i < n; i++) {
-                    z[i] += residual[i];
-                    if (fabs(residual[i]) > 1e-10 * (fabs(z[i]) + fw_state_nominals[i])) converged = 0;
-                }
-            }
-            if (!converged || !all_finite(z)) failed = 1;
-            else model_derivatives(m, t + c[s] * h, z, k[s]);
-        }
-        if (!failed) break;
-        if (im->fresh) return 0;  /* even a matrix of this state does not converge: halve the substep */
-        if (!build_iteration_matrix(m, t, h, x, f0, im)) return 0;
-    }
-    im->fresh = 0;
-    memcpy(x, z, n * sizeof(double)); /* stiffly accurate: the last stage is the solution */
-    return 1;
-}
-
-/* One substep; a failed Newton iteration is retried as two half substeps. */
-static int substep(ModelInstance *m, double t, double h, double *x, int depth, IterationMatrix *im) {
-    double trial[N_STATES_ALLOC];
-    int ok;
-    memcpy(trial, x, sizeof trial);
-    ok = m->v.solver_method == SOLVER_RK4 ? rk4_step(m, t, h, trial) : sdirk3_step(m, t, h, trial, im);
-    if (ok) {
-        memcpy(x, trial, sizeof trial);
-        return 1;
-    }
-    if (m->v.solver_method == SOLVER_RK4 || depth >= MAX_SUBSTEP_HALVINGS) return 0;
-    return substep(m, t, 0.5 * h, x, depth + 1, im) && substep(m, t + 0.5 * h, 0.5 * h, x, depth + 1, im);
-}
-
-static fmi2Status integrate(ModelInstance *m, double t0, double h) {
-    double x[N_STATES_ALLOC];
-    IterationMatrix im;
-    long n_sub = (long)ceil(h / m->v.solver_step - 1e-9), k;
-    double dt;
-    if (n_sub < 1) n_sub = 1;
-    dt = h / (double)n_sub;
-    im.h = 0.0; /* none yet: built at the first implicit substep of this step */
-    im.fresh = 0;
-    for (k = 0; k < n_sub; k++) {
-        double t = t0 + (double)k * dt;
-        gather_states(m, x);
-        if (N_STATES > 0 && !substep(m, t, dt, x, 0, &im)) {
-            fw_log(m, fmi2Error, "integration failed at t = %.9g s (substep %g s, solver_method %d): "
-                                 "non-finite state or no Newton convergence", t, dt, m->v.solver_method);
-            return fmi2Error;
-        }
-        scatter_states(m, x);
-        model_after_substep(m, t + dt);
-    }
-    return fmi2OK;
-}
-
-/* ---- FMI 2.0 common functions ----------------------------------------------------------------- */
-
-const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-const char *fmi2GetVersion(void) { return fmi2Version; }
-
-fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
-                               const fmi2String categories[]) {
-    ModelInstance *m = (ModelInstance *)c;
-    (void)nCategories;
-    (void)categories;
-    if (check_state(m, "fmi2SetDebugLogging", ANY_LIVE | ST(MODEL_ERROR)) != fmi2OK) return fmi2Error;
-    m->logging_on = loggingOn;
-    return fmi2OK;
-}
-
-fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
-                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
-                              fmi2Boolean visible, fmi2Boolean loggingOn) {
-    ModelInstance *m;
-    (void)fmuResourceLocation;
-    (void)visible;
-    if (!functions || !functions->logger) return NULL;
-    m = (ModelInstance *)calloc(1, sizeof(ModelInstance));
-    if (!m) return NULL;
-    m->logger = functions->logger;
-    m->env = functions->componentEnvironment;
-    m->logging_on = loggingOn;
-    m->instance_name = (char *)malloc(strlen(instanceName ? instanceName : "") + 1);
-    if (!m->instance_name) {
-        free(m);
-        return NULL;
-    }
-    strcpy(m->instance_name, instanceName ? instanceName : "");
-    if (fmuType != fmi2CoSimulation) {
-        fw_log(m, fmi2Error, "fmi2Instantiate: %s supports Co-Simulation only", MODEL_IDENTIFIER_STRING);
-        free(m->instance_name);
-        free(m);
-        return NULL;
-    }
-    if (!fmuGUID || strcmp(fmuGUID, INSTANTIATION_TOKEN) != 0) {
-        fw_log(m, fmi2Error, "fmi2Instantiate: wrong GUID '%s', expected '%s'", fmuGUID ? fmuGUID : "(null)",
-               INSTANTIATION_TOKEN);
-        free(m->instance_name);
-        free(m);
-        return NULL;
-    }
-    set_start_values(m);
-    m->state = MODEL_INSTANTIATED;
-    m->outputs_stale = 1;
-    return m;
-}
-
-void fmi2FreeInstance(fmi2Component c) {
-    ModelInstance *m = (ModelInstance *)c;
-    if (!m) return;
-    free(m->instance_name);
-    free(m);
-}
-
-fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
-                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
-    ModelInstance *m = (ModelInstance *)c;
-    (void)toleranceDefined;
-    (void)tolerance;
-    if (check_state(m, "fmi2SetupExperiment", ST(MODEL_INSTANTIATED)) != fmi2OK) return fmi2Error;
-    m->start_time = startTime;
-    m->time = startTime;
-    m->stop_time = stopTime;
-    m->stop_time_defined = stopTimeDefined;
-    return fmi2OK;
-}
-
-fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
-    ModelInstance *m = (ModelInstance *)c;
-    if (check_state(m, "fmi2EnterInitializationMode", ST(MODEL_INSTANTIATED)) != fmi2OK) return fmi2Error;
-    m->state = MODEL_INITIALIZATION_MODE;
-    m->outputs_stale = 1;
-    return fmi2OK;
-}
-
-fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
-    ModelInstance *m = (ModelInstance *)c;
-    if (check_state(m, "fmi2ExitInitializationMode", ST(MODEL_INITIALIZATION_MODE)) != fmi2OK) return fmi2Error;
-    if (check_all_parameters(m) != fmi2OK) {
-        m->state = MODEL_ERROR;
-        return fmi2Error;
-    }
-    model_initialize(m);
-    refresh_outputs(m);
-    m->state = MODEL_STEP_MODE;
-    return fmi2OK;
-}
-
-fmi2Status fmi2Terminate(fmi2Component c) {
-    ModelInstance *m = (ModelInstance *)c;
-    if (check_state(m, "fmi2Terminate", ST(MODEL_STEP_MODE) | ST(MODEL_ERROR)) != fmi2OK) return fmi2Error;
-    m->state = MODEL_TERMINATED;
-    return fmi2OK;
-}
-
-fmi2Status fmi2Reset(fmi2Component c) {
-    ModelInstance *m = (ModelInstance *)c;
-    if (check_state(m, "fmi2Reset", ANY_LIVE | ST(MODEL_ERROR)) != fmi2OK) return fmi2Error;
-    set_start_values(m);
+/* Back to the instantiated state with the start values (instantiation and reset). */
+static FwStatus start_over(ModelInstance *m) {
+    fw_free_owned(&m->v);
     m->time = m->start_time = m->stop_time = 0.0;
     m->stop_time_defined = 0;
+    m->end_time = INFINITY;
+    m->end_reason[0] = '\0';
+    m->terminated = 0;
+    m->steps_completed = 0;
     m->outputs_stale = 1;
     m->state = MODEL_INSTANTIATED;
-    return fmi2OK;
+    return set_start_values(m);
+}
+
+FwStatus fw_check_state(ModelInstance *m, const char *function, unsigned int allowed) {
+    static const char *names[] = {"instantiated",       "initialization mode", "step mode", "step discarded",
+                                  "ended by the model", "terminated",          "error",     "fatal"};
+    if (!m) return FW_ERROR;
+    if (!(allowed & FW_ST(m->state))) {
+        fw_log(m, FW_ERROR, "%s must not be called in state '%s'", function, names[m->state]);
+        return FW_ERROR;
+    }
+    return FW_OK;
+}
+
+/* The model failed a call: the instance enters the error or fatal state. */
+static FwStatus model_failed(ModelInstance *m, const char *function, FwStatus status, unsigned long errors_before) {
+    if (m->errors_logged == errors_before)
+        fw_log(m, status, "%s failed: the model reported %s", function,
+               status == FW_FATAL ? "a fatal error" : "an error");
+    m->state = status == FW_FATAL ? MODEL_FATAL : MODEL_ERROR;
+    return status;
+}
+
+/* model_on_call, its status as the call carries it on (see fmu_framework.h). */
+static FwStatus announce(ModelInstance *m, FwCall call, const char *function, const VariableInfo *variable) {
+    const unsigned long errors_before = m->errors_logged;
+    FwStatus status = model_on_call(m, call, function, variable);
+    if (status >= FW_ERROR) return model_failed(m, function, status >= FW_FATAL ? FW_FATAL : FW_ERROR, errors_before);
+    if (status == FW_DISCARD && call != FW_CALL_DO_STEP) status = FW_WARNING;
+    return status;
+}
+
+/* A value-reference is the variable's row in the table; check it and its type (see FwAccess). */
+static const VariableInfo *lookup(ModelInstance *m, unsigned int vr, const FwAccess *access, const char *function) {
+    const VariableInfo *info;
+    if (access->time && vr == FW_VR_TIME && access->type != TYPE_REAL) {
+        fw_log(m, FW_ERROR, "%s: variable 'time' (value reference %u) is not of type %s", function, vr,
+               access->type_name);
+        return NULL;
+    }
+    if (vr >= N_VARIABLES) {
+        fw_log(m, FW_ERROR, "%s: unknown value reference %u", function, vr);
+        return NULL;
+    }
+    info = &fw_variables[vr];
+    if (info->type != access->type && !(access->enumerations && info->type == TYPE_ENUMERATION)) {
+        fw_log(m, FW_ERROR, "%s: variable '%s' (value reference %u) is not of type %s", function, info->name, vr,
+               access->type_name);
+        return NULL;
+    }
+    return info;
+}
+
+static FwStatus check_limits(ModelInstance *m, const VariableInfo *info, double value) {
+    char name[160];
+    if (value != value || (floating(info->type) && !isfinite(value))) {
+        fw_log(m, FW_ERROR, "invalid value %g for variable %s: not a finite number", value,
+               named(info, name, sizeof name));
+        return FW_ERROR;
+    }
+    if (info->positive && !(value > 0.0)) {
+        fw_log(m, FW_ERROR, "invalid value %g for variable %s: must be > 0", value, named(info, name, sizeof name));
+        return FW_ERROR;
+    }
+    if ((info->has_min && value < info->min) || (info->has_max && value > info->max)) {
+        fw_log(m, FW_ERROR, "invalid value %g for variable %s: must lie in [%g, %g]", value,
+               named(info, name, sizeof name), info->has_min ? info->min : -DBL_MAX,
+               info->has_max ? info->max : DBL_MAX);
+        return FW_ERROR;
+    }
+    return FW_OK;
+}
+
+/* May this variable be set now? FMI 2.0, section 4.2.4 (FMI 3.0, 2.3.2-2.3.4 the same): inputs
+ * always; fixed parameters before the end of initialization; tunable parameters also in step mode; a
+ * variable with initial exact before the end of initialization, with initial approx before
+ * initialization; outputs and others never. */
+static FwStatus check_settable(ModelInstance *m, const VariableInfo *info) {
+    int settable;
+    const char *when;
+    if (info->causality == CAUSALITY_INPUT) return FW_OK;
+    if (info->causality == CAUSALITY_PARAMETER) {
+        settable = m->state != MODEL_STEP_MODE || info->variability == VARIABILITY_TUNABLE;
+        when = "after initialization (it is a fixed parameter)";
+    } else if (info->initial == INITIAL_EXACT) {
+        settable = m->state != MODEL_STEP_MODE;
+        when = "after initialization (its start value is set before)";
+    } else if (info->initial == INITIAL_APPROX) {
+        settable = m->state == MODEL_INSTANTIATED;
+        when = "once initialization has begun (its start value is an initial guess)";
+    } else {
+        settable = 0;
+        when = "(it is computed by the model)";
+    }
+    if (!settable) {
+        fw_log(m, FW_ERROR, "variable '%s' cannot be set %s", info->name, when);
+        return FW_ERROR;
+    }
+    return FW_OK;
+}
+
+static int set_by_user(const VariableInfo *info) {
+    return info->causality == CAUSALITY_PARAMETER || info->causality == CAUSALITY_INPUT ||
+           info->initial == INITIAL_EXACT || info->initial == INITIAL_APPROX;
+}
+
+static FwStatus check_all_parameters(ModelInstance *m) {
+    size_t k, e;
+    for (k = 0; k < N_VARIABLES; k++) {
+        const VariableInfo *info = &fw_variables[k];
+        if (!set_by_user(info) || fw_owned(info)) continue;
+        for (e = 0; e < info->n_elements; e++)
+            if (check_limits(m, info, number_at(field_at(&m->v, info), info->type, e)) != FW_OK) return FW_ERROR;
+    }
+    if (m->v.solver_method != SOLVER_RK4 && m->v.solver_method != SOLVER_SDIRK3) {
+        fw_log(m, FW_ERROR, "invalid value %d for variable 'solver_method': 1 (RK4) or 2 (SDIRK3) expected",
+               m->v.solver_method);
+        return FW_ERROR;
+    }
+    return model_check_parameters(m) == FW_OK ? FW_OK : FW_ERROR;
+}
+
+static FwStatus refresh_outputs(ModelInstance *m) {
+    model_update_outputs(m, m->time);
+    m->outputs_stale = 0;
+    return m->state == MODEL_FATAL ? FW_FATAL : FW_OK;
+}
+
+/* Outputs for a get. In step mode with feed-through they follow the inputs set since. Before the
+ * end of initialization they are computed from the values set so far without committing: only the
+ * outputs and calculated parameters are kept (a model assigns no other String or Binary, so the
+ * struct copy's pointers stay valid). */
+static FwStatus prepare_outputs(ModelInstance *m) {
+    if (!m->outputs_stale) return FW_OK;
+    if (m->state == MODEL_INITIALIZATION_MODE || m->state == MODEL_INSTANTIATED) {
+        ModelVariables saved = m->v, computed;
+        const double end_time = m->end_time; /* model_initialize may set it (fw_terminate_at) */
+        char end_reason[sizeof m->end_reason];
+        size_t k;
+        memcpy(end_reason, m->end_reason, sizeof end_reason);
+        if (check_all_parameters(m) != FW_OK) return FW_ERROR;
+        model_initialize(m);
+        model_update_outputs(m, m->time);
+        computed = m->v;
+        m->v = saved;
+        m->end_time = end_time;
+        memcpy(m->end_reason, end_reason, sizeof end_reason);
+        for (k = 0; k < N_VARIABLES; k++) {
+            const VariableInfo *info = &fw_variables[k];
+            if (info->causality == CAUSALITY_OUTPUT || info->causality == CAUSALITY_CALCULATED_PARAMETER)
+                memcpy(field_at(&m->v, info), field_at(&computed, info),
+                       fw_member_size(info->type) * info->n_elements);
+        }
+        return m->state == MODEL_FATAL ? FW_FATAL : FW_OK;
+    }
+    if (m->state == MODEL_STEP_MODE && MODEL_FEEDTHROUGH) return refresh_outputs(m);
+    return FW_OK;
+}
+
+/* ---- life cycle ------------------------------------------------------------------------------- */
+
+FwStatus fw_instance_init(ModelInstance *m, const char *function, const char *instance_name,
+                          FwLogMessage log_message, int logging_on) {
+    FwStatus status;
+    size_t n = strlen(instance_name ? instance_name : "") + 1;
+    m->log_message = log_message;
+    m->logging_on = logging_on;
+    m->instance_name = (char *)malloc(n);
+    if (m->instance_name) memcpy(m->instance_name, instance_name ? instance_name : "", n);
+    status = m->instance_name ? start_over(m) : FW_FATAL;
+    if (status == FW_OK) status = announce(m, FW_CALL_INSTANTIATE, function, NULL);
+    if (status >= FW_ERROR) fw_instance_release(m);
+    return status;
+}
+
+void fw_instance_release(ModelInstance *m) {
+    fw_free_owned(&m->v);
+    free(m->instance_name);
+    m->instance_name = NULL;
+}
+
+FwStatus fw_setup_experiment(ModelInstance *m, const char *function, double start_time, int stop_time_defined,
+                             double stop_time) {
+    FwStatus status;
+    if (fw_check_state(m, function, FW_ST(MODEL_INSTANTIATED)) != FW_OK) return FW_ERROR;
+    status = announce(m, FW_CALL_SETUP_EXPERIMENT, function, NULL);
+    if (status >= FW_ERROR) return status;
+    m->start_time = start_time;
+    m->time = start_time;
+    m->stop_time = stop_time;
+    m->stop_time_defined = stop_time_defined;
+    return status;
+}
+
+FwStatus fw_enter_initialization(ModelInstance *m, const char *function) {
+    FwStatus status;
+    if (fw_check_state(m, function, FW_ST(MODEL_INSTANTIATED)) != FW_OK) return FW_ERROR;
+    status = announce(m, FW_CALL_ENTER_INITIALIZATION, function, NULL);
+    if (status >= FW_ERROR) return status;
+    m->state = MODEL_INITIALIZATION_MODE;
+    m->outputs_stale = 1;
+    return status;
+}
+
+FwStatus fw_exit_initialization(ModelInstance *m, const char *function) {
+    FwStatus status;
+    if (fw_check_state(m, function, FW_ST(MODEL_INITIALIZATION_MODE)) != FW_OK) return FW_ERROR;
+    status = announce(m, FW_CALL_EXIT_INITIALIZATION, function, NULL);
+    if (status >= FW_ERROR) return status;
+    if (check_all_parameters(m) != FW_OK) {
+        m->state = MODEL_ERROR;
+        return FW_ERROR;
+    }
+    model_initialize(m);
+    if (refresh_outputs(m) != FW_OK) return FW_FATAL;
+    m->state = MODEL_STEP_MODE;
+    return status;
+}
+
+FwStatus fw_do_step(ModelInstance *m, const char *function, double t, double h, int *ended) {
+    FwStatus status;
+    double target = t + h, reached = t;
+    int cut_short;
+    if (ended) *ended = 0;
+    if (fw_check_state(m, function, FW_ST(MODEL_STEP_MODE)) != FW_OK) return FW_ERROR;
+    if (!(h > 0.0) || !isfinite(h)) {
+        fw_log(m, FW_ERROR, "%s: communication step size %g s must be > 0", function, h);
+        return FW_ERROR;
+    }
+    if (!(fabs(t - m->time) <= fw_time_tolerance(m->time))) {
+        fw_log(m, FW_ERROR, "%s: communication point %.12g s differs from the FMU's time %.12g s", function, t,
+               m->time);
+        return FW_ERROR;
+    }
+    status = announce(m, FW_CALL_DO_STEP, function, NULL);
+    if (status >= FW_ERROR) return status;
+    if (status == FW_DISCARD) {
+        if (!ended) m->state = MODEL_STEP_DISCARDED; /* FMI 3.0: the instance as before the call */
+        return status;
+    }
+    model_begin_step(m);
+    if (m->end_time < target - fw_time_tolerance(target)) { /* the model ends the simulation within the step */
+        target = m->end_time > t ? m->end_time : t;
+        if (target > t && fw_integrate(m, t, target - t, target, &reached) != FW_OK) {
+            m->state = MODEL_ERROR;
+            return FW_ERROR;
+        }
+    } else if (fw_integrate(m, t, h, t + h, &reached) != FW_OK) {
+        m->state = MODEL_ERROR;
+        return FW_ERROR;
+    }
+    cut_short = m->end_time < t + h - fw_time_tolerance(t + h);
+    if (!cut_short) m->steps_completed++;
+    m->time = reached;
+    if (refresh_outputs(m) != FW_OK) return FW_FATAL;
+    if (cut_short) {
+        m->terminated = 1;
+        m->state = ended ? MODEL_ENDED : MODEL_STEP_DISCARDED;
+        if (ended) *ended = 1;
+        fw_log(m, ended ? FW_OK : FW_DISCARD,
+               "%s: the model ends the simulation at t = %.9g s (%s): the step to %.9g s stops there", function,
+               m->time, m->end_reason, t + h);
+        return ended ? status : FW_DISCARD;
+    }
+    return status;
+}
+
+FwStatus fw_terminate(ModelInstance *m, const char *function) {
+    FwStatus status;
+    if (fw_check_state(m, function, FW_ST(MODEL_STEP_MODE) | FW_ST(MODEL_STEP_DISCARDED) | FW_ST(MODEL_ENDED)) !=
+        FW_OK)
+        return FW_ERROR;
+    status = announce(m, FW_CALL_TERMINATE, function, NULL);
+    if (status >= FW_ERROR) return status;
+    m->state = MODEL_TERMINATED;
+    return status;
+}
+
+FwStatus fw_reset(ModelInstance *m, const char *function) {
+    if (fw_check_state(m, function, FW_NOT_FATAL) != FW_OK) return FW_ERROR;
+    return start_over(m);
 }
 
 /* ---- get and set ------------------------------------------------------------------------------ */
 
-/* In initialization mode outputs are computed from the values set so far, without committing. */
-static fmi2Status prepare_outputs(ModelInstance *m) {
-    if (!m->outputs_stale) return fmi2OK;
-    if (m->state == MODEL_INITIALIZATION_MODE || m->state == MODEL_INSTANTIATED) {
-        ModelVariables saved = m->v;
-        if (check_all_parameters(m) != fmi2OK) return fmi2Error;
-        model_initialize(m);
-        model_update_outputs(m, m->time);
-        {   /* keep computed values, but let later sets of parameters and inputs take effect */
-            ModelVariables computed = m->v;
-            size_t k;
-            m->v = saved;
-            for (k = 0; k < N_VARIABLES; k++) {
-                const VariableInfo *info = &fw_variables[k];
-                if (info->causality == CAUSALITY_OUTPUT || info->causality == CAUSALITY_CALCULATED_PARAMETER) {
-                    size_t size = info->type == TYPE_REAL ? sizeof(double) : sizeof(int);
-                    memcpy((char *)&m->v + info->offset, (char *)&computed + info->offset, size);
-                }
-            }
-        }
-        return fmi2OK;
+#define GET_STATES FW_NOT_FATAL
+#define SET_STATES (FW_ST(MODEL_INSTANTIATED) | FW_ST(MODEL_INITIALIZATION_MODE) | FW_ST(MODEL_STEP_MODE))
+
+/* The state, the arrays, and the number of values: each variable's elements (an unknown value
+ * reference counts one; looking it up reports it). */
+static FwStatus begin_access(ModelInstance *m, const char *function, unsigned int allowed, const FwAccess *access,
+                             const unsigned int vr[], size_t nvr, const void *values, const void *sizes,
+                             size_t n_values) {
+    size_t k, total = 0;
+    if (fw_check_state(m, function, allowed) != FW_OK) return FW_ERROR;
+    if ((nvr > 0 && !vr) || (n_values > 0 && (!values || (access->type == TYPE_BINARY && !sizes)))) {
+        fw_log(m, FW_ERROR, "%s: NULL array of value references or values", function);
+        return FW_ERROR;
     }
-    if (m->state == MODEL_STEP_MODE && MODEL_FEEDTHROUGH) refresh_outputs(m);
-    return fmi2OK;
-}
-
-#define GET_STATES (ST(MODEL_INSTANTIATED) | ST(MODEL_INITIALIZATION_MODE) | ST(MODEL_STEP_MODE) | ST(MODEL_TERMINATED) | ST(MODEL_ERROR))
-#define SET_STATES (ST(MODEL_INSTANTIATED) | ST(MODEL_INITIALIZATION_MODE) | ST(MODEL_STEP_MODE))
-
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    ModelInstance *m = (ModelInstance *)c;
-    size_t k;
-    if (check_state(m, "fmi2GetReal", GET_STATES) != fmi2OK) return fmi2Error;
-    if (nvr > 0 && (!vr || !value)) return fmi2Error;
-    if (prepare_outputs(m) != fmi2OK) return fmi2Error;
-    for (k = 0; k < nvr; k++) {
-        const VariableInfo *info = lookup(m, vr[k], TYPE_REAL, "fmi2GetReal");
-        if (!info) return fmi2Error;
-        value[k] = *real_at(m, info);
+    for (k = 0; k < nvr; k++) total += vr[k] < N_VARIABLES ? fw_variables[vr[k]].n_elements : 1;
+    if (total != n_values) {
+        fw_log(m, FW_ERROR, "%s: nValues = %zu, but the %zu value reference(s) given have %zu value(s)", function,
+               n_values, nvr, total);
+        return FW_ERROR;
     }
-    return fmi2OK;
+    return FW_OK;
 }
 
-static fmi2Status get_ints(ModelInstance *m, const fmi2ValueReference vr[], size_t nvr, int value[],
-                           VariableType type, const char *function) {
-    size_t k;
-    if (check_state(m, function, GET_STATES) != fmi2OK) return fmi2Error;
-    if (nvr > 0 && (!vr || !value)) return fmi2Error;
-    if (prepare_outputs(m) != fmi2OK) return fmi2Error;
-    for (k = 0; k < nvr; k++) {
-        const VariableInfo *info = lookup(m, vr[k], type, function);
-        if (!info) return fmi2Error;
-        value[k] = *int_at(m, info);
+/* The variable of a get, announced to the model; NULL when refused or failed (*status says). */
+static const VariableInfo *get_one(ModelInstance *m, const char *function, unsigned int vr, const FwAccess *access,
+                                   FwStatus *status) {
+    const VariableInfo *info = lookup(m, vr, access, function);
+    FwStatus announced;
+    if (!info) {
+        *status = FW_ERROR;
+        return NULL;
     }
-    return fmi2OK;
+    announced = announce(m, FW_CALL_GET, function, info);
+    *status = worst(*status, announced);
+    return announced >= FW_ERROR ? NULL : info;
 }
 
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    return get_ints((ModelInstance *)c, vr, nvr, value, TYPE_INTEGER, "fmi2GetInteger");
+/* Element e of a variable's member into element j of the importer's array. */
+static void load(const VariableInfo *info, const void *field, size_t e, const FwAccess *access, void *values,
+                 size_t sizes[], size_t j) {
+    if (int_backed(info->type)) {
+        const int x = ((const int *)field)[e];
+        if (access->int_as == FW_INT_AS_BOOL) ((bool *)values)[j] = x != 0;
+        else if (access->int_as == FW_INT_AS_INT64) ((int64_t *)values)[j] = x;
+        else ((int *)values)[j] = x;
+    } else if (info->type == TYPE_BINARY) {
+        ((const unsigned char **)values)[j] = ((const FwBinary *)field)[e].data;
+        sizes[j] = ((const FwBinary *)field)[e].size;
+    } else {
+        const size_t size = fw_member_size(info->type);
+        memcpy((char *)values + j * size, (const char *)field + e * size, size);
+    }
 }
 
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    return get_ints((ModelInstance *)c, vr, nvr, value, TYPE_BOOLEAN, "fmi2GetBoolean");
-}
-
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
-    ModelInstance *m = (ModelInstance *)c;
-    (void)vr;
-    (void)value;
-    if (nvr == 0) return fmi2OK;
-    fw_log(m, fmi2Error, "fmi2GetString: %s has no String variables", MODEL_IDENTIFIER_STRING);
-    return fmi2Error;
-}
-
-/* A tunable parameter set in step mode is checked at once; in initialization mode the check waits
- * for fmi2ExitInitializationMode, where every parameter is checked together. */
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-    ModelInstance *m = (ModelInstance *)c;
-    size_t k;
-    if (check_state(m, "fmi2SetReal", SET_STATES) != fmi2OK) return fmi2Error;
-    if (nvr > 0 && (!vr || !value)) return fmi2Error;
-    for (k = 0; k < nvr; k++) {
-        const VariableInfo *info = lookup(m, vr[k], TYPE_REAL, "fmi2SetReal");
-        if (!info || check_settable(m, info) != fmi2OK) return fmi2Error;
-        if (m->state == MODEL_STEP_MODE && info->causality == CAUSALITY_PARAMETER) {
-            /* a tunable parameter changed during the run: the same checks as at initialization */
-            double previous = *real_at(m, info);
-            if (check_limits(m, info, value[k]) != fmi2OK) return fmi2Error;
-            *real_at(m, info) = value[k];
-            if (model_check_parameters(m) != fmi2OK) {
-                *real_at(m, info) = previous;
-                return fmi2Error;
-            }
+FwStatus fw_get(ModelInstance *m, const char *function, const FwAccess *access, const unsigned int vr[], size_t nvr,
+                void *values, size_t sizes[], size_t n_values) {
+    FwStatus status = begin_access(m, function, GET_STATES, access, vr, nvr, values, sizes, n_values);
+    size_t k, e, at = 0;
+    if (status == FW_OK) status = prepare_outputs(m);
+    for (k = 0; k < nvr && status < FW_ERROR; k++) {
+        const VariableInfo *info;
+        if (access->time && vr[k] == FW_VR_TIME && access->type == TYPE_REAL) {
+            ((double *)values)[at++] = m->time;
             continue;
         }
-        if (m->state == MODEL_STEP_MODE && check_limits(m, info, value[k]) != fmi2OK) return fmi2Error;
-        *real_at(m, info) = value[k];
+        info = get_one(m, function, vr[k], access, &status);
+        if (!info) break;
+        for (e = 0; e < info->n_elements; e++) load(info, field_at(&m->v, info), e, access, values, sizes, at + e);
+        at += info->n_elements;
     }
+    return status;
+}
+
+/* One value of a variable's member type. */
+typedef union {
+    double f64;
+    float f32;
+    int8_t i8;
+    uint8_t u8;
+    int16_t i16;
+    uint16_t u16;
+    int i;
+    uint32_t u32;
+    int64_t i64;
+    uint64_t u64;
+    const char *s;
+    FwBinary binary;
+} Element;
+
+/* Element j of the importer's array as the variable's member type; 0 when it does not fit (an Int64
+ * for an Enumeration, whose member is an int). */
+static int fetch(const VariableInfo *info, const FwAccess *access, const void *values, const size_t sizes[],
+                 size_t j, Element *x) {
+    if (int_backed(info->type)) {
+        if (access->int_as == FW_INT_AS_BOOL) x->i = ((const bool *)values)[j] ? 1 : 0;
+        else if (access->int_as == FW_INT_AS_INT64) {
+            const int64_t y = ((const int64_t *)values)[j];
+            if (y < INT_MIN || y > INT_MAX) return 0;
+            x->i = (int)y;
+        } else x->i = ((const int *)values)[j];
+        if (info->type == TYPE_BOOLEAN) x->i = x->i != 0;
+    } else if (info->type == TYPE_BINARY) {
+        x->binary.data = ((const unsigned char *const *)values)[j];
+        x->binary.size = sizes[j];
+    } else memcpy(x, (const char *)values + j * fw_member_size(info->type), fw_member_size(info->type));
+    return 1;
+}
+
+/* Store a String or Binary value (a scalar): the instance's own copy; *previous the old value, for
+ * the caller to free or put back. */
+static FwStatus store_owned(ModelInstance *m, const VariableInfo *info, const Element *x, Element *previous) {
+    void *field = field_at(&m->v, info);
+    const unsigned char *data = info->type == TYPE_BINARY ? x->binary.data : (const unsigned char *)x->s;
+    memcpy(previous, field, fw_member_size(info->type));
+    if (!fw_owned_assign(&m->v, info, data, info->type == TYPE_BINARY ? x->binary.size : strlen(x->s))) {
+        memcpy(field, previous, fw_member_size(info->type));
+        fw_out_of_memory(m, info->type == TYPE_BINARY ? "a Binary variable" : "a String variable");
+        return FW_FATAL;
+    }
+    return FW_OK;
+}
+
+/* Store the values of one variable (an array whole) from element `at` of the importer's array. In step
+ * mode each is checked at once: against the table's limits, and a tunable parameter also by
+ * model_check_parameters (refused: the old value stays). Before, the checks wait for the end of
+ * initialization, where every parameter is checked together. */
+static FwStatus set_one(ModelInstance *m, const char *function, const FwAccess *access, unsigned int vr,
+                        const void *values, const size_t sizes[], size_t at) {
+    const VariableInfo *info;
+    const size_t size = vr < N_VARIABLES ? fw_member_size(fw_variables[vr].type) : 0;
+    FwStatus status;
+    Element x, previous;
+    unsigned char *saved = NULL; /* an array parameter's values before, in step mode */
+    void *field;
+    size_t e;
+    int recheck;
+    if (access->time && vr == FW_VR_TIME && access->type == TYPE_REAL) {
+        fw_log(m, FW_ERROR, "%s: the independent variable 'time' (value reference %u) cannot be set", function, vr);
+        return FW_ERROR;
+    }
+    info = lookup(m, vr, access, function);
+    if (!info || check_settable(m, info) != FW_OK) return FW_ERROR;
+    for (e = 0; e < info->n_elements; e++) {
+        char name[160];
+        if (!fetch(info, access, values, sizes, at + e, &x)) {
+            fw_log(m, FW_ERROR, "%s: invalid value %lld for variable %s: not an item's value", function,
+                   (long long)((const int64_t *)values)[at + e], named(info, name, sizeof name));
+            return FW_ERROR;
+        }
+        if ((info->type == TYPE_STRING && !x.s) || (info->type == TYPE_BINARY && !x.binary.data && x.binary.size)) {
+            fw_log(m, FW_ERROR, "%s: NULL is no value for %s variable '%s'", function,
+                   info->type == TYPE_STRING ? "String" : "Binary", info->name);
+            return FW_ERROR;
+        }
+    }
+    status = announce(m, FW_CALL_SET, function, info);
+    if (status >= FW_ERROR) return status;
+    field = field_at(&m->v, info);
+    if (fw_owned(info)) {
+        fetch(info, access, values, sizes, at, &x);
+        if (store_owned(m, info, &x, &previous) != FW_OK) return FW_FATAL;
+    } else {
+        if (m->state == MODEL_STEP_MODE) {
+            for (e = 0; e < info->n_elements; e++) {
+                fetch(info, access, values, sizes, at + e, &x);
+                if (check_limits(m, info, number_at(&x, info->type, 0)) != FW_OK) return FW_ERROR;
+            }
+        }
+        if (info->n_elements == 1) memcpy(&previous, field, size);
+        else if (m->state == MODEL_STEP_MODE && info->causality == CAUSALITY_PARAMETER) {
+            saved = (unsigned char *)malloc(size * info->n_elements);
+            if (!saved) {
+                fw_out_of_memory(m, "setting an array");
+                return FW_FATAL;
+            }
+            memcpy(saved, field, size * info->n_elements);
+        }
+        for (e = 0; e < info->n_elements; e++) {
+            fetch(info, access, values, sizes, at + e, &x);
+            memcpy((char *)field + e * size, &x, size);
+        }
+    }
+    recheck = m->state == MODEL_STEP_MODE && info->causality == CAUSALITY_PARAMETER;
+    if (recheck && model_check_parameters(m) != FW_OK) { /* refused: the old value stays */
+        if (fw_owned(info)) {
+            size_t n;
+            free((void *)fw_owned_bytes(&m->v, info, &n));
+            memcpy(field, &previous, size);
+        } else memcpy(field, saved ? (const void *)saved : (const void *)&previous, size * info->n_elements);
+        free(saved);
+        return FW_ERROR;
+    }
+    free(saved);
+    if (info->type == TYPE_STRING) free((void *)previous.s);
+    else if (info->type == TYPE_BINARY) free((void *)previous.binary.data);
     m->outputs_stale = 1;
-    return fmi2OK;
+    return status;
 }
 
-static fmi2Status set_ints(ModelInstance *m, const fmi2ValueReference vr[], size_t nvr, const int value[],
-                           VariableType type, const char *function) {
-    size_t k;
-    if (check_state(m, function, SET_STATES) != fmi2OK) return fmi2Error;
-    if (nvr > 0 && (!vr || !value)) return fmi2Error;
-    for (k = 0; k < nvr; k++) {
-        const VariableInfo *info = lookup(m, vr[k], type, function);
-        int v = type == TYPE_BOOLEAN ? (value[k] != 0) : value[k];
-        if (!info || check_settable(m, info) != fmi2OK) return fmi2Error;
-        if (m->state == MODEL_STEP_MODE && check_limits(m, info, (double)v) != fmi2OK) return fmi2Error;
-        *int_at(m, info) = v;
+FwStatus fw_set(ModelInstance *m, const char *function, const FwAccess *access, const unsigned int vr[], size_t nvr,
+                const void *values, const size_t sizes[], size_t n_values) {
+    FwStatus status = begin_access(m, function, SET_STATES, access, vr, nvr, values, sizes, n_values);
+    size_t k, at = 0;
+    for (k = 0; k < nvr && status < FW_ERROR; k++) {
+        status = worst(status, set_one(m, function, access, vr[k], values, sizes, at));
+        at += vr[k] < N_VARIABLES ? fw_variables[vr[k]].n_elements : 1;
     }
-    m->outputs_stale = 1;
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
-    return set_ints((ModelInstance *)c, vr, nvr, value, TYPE_INTEGER, "fmi2SetInteger");
-}
-
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
-    return set_ints((ModelInstance *)c, vr, nvr, value, TYPE_BOOLEAN, "fmi2SetBoolean");
-}
-
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
-    ModelInstance *m = (ModelInstance *)c;
-    (void)vr;
-    (void)value;
-    if (nvr == 0) return fmi2OK;
-    fw_log(m, fmi2Error, "fmi2SetString: %s has no String variables", MODEL_IDENTIFIER_STRING);
-    return fmi2Error;
-}
-
-/* ---- FMU state -------------------------------------------------------------------------------- */
-
-static void take_snapshot(const ModelInstance *m, ModelSnapshot *s) {
-    memset(s, 0, sizeof *s);
-    s->magic = SNAPSHOT_MAGIC;
-    s->size = (unsigned int)sizeof *s;
-    s->state = m->state;
-    s->time = m->time;
-    s->start_time = m->start_time;
-    s->stop_time = m->stop_time;
-    s->stop_time_defined = m->stop_time_defined;
-    s->outputs_stale = m->outputs_stale;
-    s->v = m->v;
-}
-
-static fmi2Status restore_snapshot(ModelInstance *m, const ModelSnapshot *s) {
-    if (s->magic != SNAPSHOT_MAGIC || s->size != sizeof *s) {
-        fw_log(m, fmi2Error, "FMU state is not a %s state (wrong magic number or size)", MODEL_IDENTIFIER_STRING);
-        return fmi2Error;
-    }
-    m->state = s->state;
-    m->time = s->time;
-    m->start_time = s->start_time;
-    m->stop_time = s->stop_time;
-    m->stop_time_defined = s->stop_time_defined;
-    m->outputs_stale = s->outputs_stale;
-    m->v = s->v;
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
-    ModelInstance *m = (ModelInstance *)c;
-    ModelSnapshot *s;
-    if (check_state(m, "fmi2GetFMUstate", ANY_LIVE) != fmi2OK || !FMUstate) return fmi2Error;
-    s = *FMUstate ? (ModelSnapshot *)*FMUstate : (ModelSnapshot *)malloc(sizeof(ModelSnapshot));
-    if (!s) return fmi2Error;
-    take_snapshot(m, s);
-    *FMUstate = s;
-    return fmi2OK;
-}
-
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
-    ModelInstance *m = (ModelInstance *)c;
-    if (check_state(m, "fmi2SetFMUstate", ANY_LIVE) != fmi2OK || !FMUstate) return fmi2Error;
-    return restore_snapshot(m, (const ModelSnapshot *)FMUstate);
-}
-
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
-    (void)c;
-    if (FMUstate && *FMUstate) {
-        free(*FMUstate);
-        *FMUstate = NULL;
-    }
-    return fmi2OK;
-}
-
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
-    (void)c;
-    (void)FMUstate;
-    if (!size) return fmi2Error;
-    *size = sizeof(ModelSnapshot);
-    return fmi2OK;
-}
-
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {
-    ModelInstance *m = (ModelInstance *)c;
-    if (!FMUstate || !serializedState) return fmi2Error;
-    if (size < sizeof(ModelSnapshot)) {
-        fw_log(m, fmi2Error, "fmi2SerializeFMUstate: buffer of %zu bytes, %zu needed", size, sizeof(ModelSnapshot));
-        return fmi2Error;
-    }
-    memcpy(serializedState, FMUstate, sizeof(ModelSnapshot));
-    return fmi2OK;
-}
-
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
-                                   fmi2FMUstate *FMUstate) {
-    ModelInstance *m = (ModelInstance *)c;
-    ModelSnapshot *s;
-    if (!serializedState || !FMUstate) return fmi2Error;
-    if (size != sizeof(ModelSnapshot)) {
-        fw_log(m, fmi2Error, "fmi2DeSerializeFMUstate: %zu bytes given, a %s state has %zu", size,
-               MODEL_IDENTIFIER_STRING, sizeof(ModelSnapshot));
-        return fmi2Error;
-    }
-    s = (ModelSnapshot *)malloc(sizeof(ModelSnapshot));
-    if (!s) return fmi2Error;
-    memcpy(s, serializedState, sizeof(ModelSnapshot));
-    if (s->magic != SNAPSHOT_MAGIC) {
-        fw_log(m, fmi2Error, "fmi2DeSerializeFMUstate: not a %s state", MODEL_IDENTIFIER_STRING);
-        free(s);
-        return fmi2Error;
-    }
-    *FMUstate = s;
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
-                                        const fmi2ValueReference vKnown_ref[], size_t nKnown,
-                                        const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
-    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
-    fw_log((ModelInstance *)c, fmi2Error, "fmi2GetDirectionalDerivative is not provided");
-    return fmi2Error;
-}
-
-/* ---- co-simulation ---------------------------------------------------------------------------- */
-
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                       const fmi2Integer order[], const fmi2Real value[]) {
-    (void)vr; (void)nvr; (void)order; (void)value;
-    fw_log((ModelInstance *)c, fmi2Error, "fmi2SetRealInputDerivatives is not supported (inputs are held)");
-    return fmi2Error;
-}
-
-fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                        const fmi2Integer order[], fmi2Real value[]) {
-    (void)vr; (void)nvr; (void)order; (void)value;
-    fw_log((ModelInstance *)c, fmi2Error, "fmi2GetRealOutputDerivatives is not supported");
-    return fmi2Error;
-}
-
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
-                      fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
-    ModelInstance *m = (ModelInstance *)c;
-    (void)noSetFMUStatePriorToCurrentPoint;
-    if (check_state(m, "fmi2DoStep", ST(MODEL_STEP_MODE)) != fmi2OK) return fmi2Error;
-    if (!(communicationStepSize > 0.0) || !isfinite(communicationStepSize)) {
-        fw_log(m, fmi2Error, "fmi2DoStep: communication step size %g s must be > 0", communicationStepSize);
-        return fmi2Error;
-    }
-    if (fabs(currentCommunicationPoint - m->time) > 1e-9 * fmax(1.0, fabs(m->time))) {
-        fw_log(m, fmi2Error, "fmi2DoStep: communication point %.12g s differs from the FMU's time %.12g s",
-               currentCommunicationPoint, m->time);
-        return fmi2Error;
-    }
-    model_begin_step(m);
-    if (integrate(m, currentCommunicationPoint, communicationStepSize) != fmi2OK) {
-        m->state = MODEL_ERROR;
-        return fmi2Error;
-    }
-    m->time = currentCommunicationPoint + communicationStepSize;
-    refresh_outputs(m);
-    return fmi2OK;
-}
-
-fmi2Status fmi2CancelStep(fmi2Component c) {
-    fw_log((ModelInstance *)c, fmi2Error, "fmi2CancelStep: steps are synchronous, nothing to cancel");
-    return fmi2Error;
-}
-
-static fmi2Status no_status(fmi2Component c, const char *function) {
-    fw_log((ModelInstance *)c, fmi2Discard, "%s: steps are synchronous; no asynchronous status", function);
-    return fmi2Discard;
-}
-
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    (void)s; (void)value;
-    return no_status(c, "fmi2GetStatus");
-}
-
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    ModelInstance *m = (ModelInstance *)c;
-    if (s == fmi2LastSuccessfulTime && value && m) {
-        *value = m->time;
-        return fmi2OK;
-    }
-    return no_status(c, "fmi2GetRealStatus");
-}
-
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    (void)s; (void)value;
-    return no_status(c, "fmi2GetIntegerStatus");
-}
-
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    (void)s; (void)value;
-    return no_status(c, "fmi2GetBooleanStatus");
-}
-
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    (void)s; (void)value;
-    return no_status(c, "fmi2GetStringStatus");
+    return status;
 }

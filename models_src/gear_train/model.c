@@ -100,36 +100,36 @@ static void gather(const ModelVariables *v, double *s) {
     s[STATE_w_gear] = v->w_gear;
 }
 
-fmi2Status model_check_parameters(ModelInstance *m) {
+FwStatus model_check_parameters(ModelInstance *m) {
     const ModelVariables *v = &m->v;
     /* positivity and lower bounds are checked by the table; these are the physical limits beyond it */
     if (!(v->eta_gear > 0.0 && v->eta_gear <= 1.0)) {
-        fw_log(m, fmi2Error, "invalid value %g for variable 'eta_gear' [1]: an efficiency must lie in (0, 1]",
+        fw_log(m, FW_ERROR, "invalid value %g for variable 'eta_gear' [1]: an efficiency must lie in (0, 1]",
                v->eta_gear);
-        return fmi2Error;
+        return FW_ERROR;
     }
     if (!(v->eta_screw > 0.0 && v->eta_screw <= 1.0)) {
-        fw_log(m, fmi2Error, "invalid value %g for variable 'eta_screw' [1]: an efficiency must lie in (0, 1]",
+        fw_log(m, FW_ERROR, "invalid value %g for variable 'eta_screw' [1]: an efficiency must lie in (0, 1]",
                v->eta_screw);
-        return fmi2Error;
+        return FW_ERROR;
     }
     if (!(v->k_variation >= 0.0 && v->k_variation < 1.0)) {
-        fw_log(m, fmi2Error,
+        fw_log(m, FW_ERROR,
                "invalid value %g for variable 'k_variation' [1]: must lie in [0, 1) so that the mesh stiffness "
                "k_mesh (1 + k_variation cos(z_pinion phi)) stays positive", v->k_variation);
-        return fmi2Error;
+        return FW_ERROR;
     }
     if (!(v->x_max > v->x_min)) {
-        fw_log(m, fmi2Error, "invalid values x_min = %g m, x_max = %g m: the travel needs x_max > x_min", v->x_min,
+        fw_log(m, FW_ERROR, "invalid values x_min = %g m, x_max = %g m: the travel needs x_max > x_min", v->x_min,
                v->x_max);
-        return fmi2Error;
+        return FW_ERROR;
     }
     if (v->x_start < v->x_min || v->x_start > v->x_max) {
-        fw_log(m, fmi2Error, "invalid value %g for variable 'x_start' [m]: must lie in the travel [%g, %g]",
+        fw_log(m, FW_ERROR, "invalid value %g for variable 'x_start' [m]: must lie in the travel [%g, %g]",
                v->x_start, v->x_min, v->x_max);
-        return fmi2Error;
+        return FW_ERROR;
     }
-    return fmi2OK;
+    return FW_OK;
 }
 
 void model_initialize(ModelInstance *m) {
@@ -193,4 +193,12 @@ void model_update_outputs(ModelInstance *m, double t) {
     v->nut_force = e.F;
     v->stop_force = e.F_stop;
     v->screw_torque = e.tau_screw;
+}
+
+FwStatus model_on_call(ModelInstance *m, FwCall call, const char *function, const VariableInfo *variable) {
+    (void)m; /* no call of the FMI is the model's concern */
+    (void)call;
+    (void)function;
+    (void)variable;
+    return FW_OK;
 }

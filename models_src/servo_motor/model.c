@@ -4,9 +4,9 @@
 
 static double applied_voltage(const ModelVariables *v) { return fmin(fmax(v->u, -v->u_max), v->u_max); }
 
-fmi2Status model_check_parameters(ModelInstance *m) {
+FwStatus model_check_parameters(ModelInstance *m) {
     (void)m; /* R, L, k_t, k_emf and u_max are checked > 0 by the table */
-    return fmi2OK;
+    return FW_OK;
 }
 
 void model_initialize(ModelInstance *m) { m->v.i = m->v.i_start; }
@@ -29,4 +29,12 @@ void model_update_outputs(ModelInstance *m, double t) {
     (void)t;
     v->u_applied = applied_voltage(v);
     v->tau = v->k_t * v->i;
+}
+
+FwStatus model_on_call(ModelInstance *m, FwCall call, const char *function, const VariableInfo *variable) {
+    (void)m; /* no call of the FMI is the model's concern */
+    (void)call;
+    (void)function;
+    (void)variable;
+    return FW_OK;
 }

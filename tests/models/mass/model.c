@@ -1,9 +1,9 @@
 /* Mass equations for the shared framework; specification: Mass.mo. */
 #include "fmu_framework.h"
 
-fmi2Status model_check_parameters(ModelInstance *m) {
+FwStatus model_check_parameters(ModelInstance *m) {
     (void)m; /* the mass is checked > 0 by the table */
-    return fmi2OK;
+    return FW_OK;
 }
 
 void model_initialize(ModelInstance *m) {
@@ -28,4 +28,12 @@ void model_after_substep(ModelInstance *m, double t) {
 void model_update_outputs(ModelInstance *m, double t) {
     (void)m; /* the outputs x and v are the states themselves */
     (void)t;
+}
+
+FwStatus model_on_call(ModelInstance *m, FwCall call, const char *function, const VariableInfo *variable) {
+    (void)m; /* no call of the FMI is the model's concern */
+    (void)call;
+    (void)function;
+    (void)variable;
+    return FW_OK;
 }

@@ -1,9 +1,9 @@
 /* SpringDamper equations for the shared framework; specification: SpringDamper.mo. No states. */
 #include "fmu_framework.h"
 
-fmi2Status model_check_parameters(ModelInstance *m) {
+FwStatus model_check_parameters(ModelInstance *m) {
     (void)m; /* k > 0 and d >= 0 are checked by the table */
-    return fmi2OK;
+    return FW_OK;
 }
 
 void model_initialize(ModelInstance *m) { (void)m; /* no states, no calculated parameters */ }
@@ -26,4 +26,12 @@ void model_update_outputs(ModelInstance *m, double t) {
     ModelVariables *v = &m->v;
     (void)t;
     v->f = -(v->k * v->x + v->d * v->v);
+}
+
+FwStatus model_on_call(ModelInstance *m, FwCall call, const char *function, const VariableInfo *variable) {
+    (void)m; /* no call of the FMI is the model's concern */
+    (void)call;
+    (void)function;
+    (void)variable;
+    return FW_OK;
 }

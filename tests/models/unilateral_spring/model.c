@@ -1,9 +1,9 @@
 /* UnilateralSpring equations for the shared framework; specification: UnilateralSpring.mo. No states. */
 #include "fmu_framework.h"
 
-fmi2Status model_check_parameters(ModelInstance *m) {
+FwStatus model_check_parameters(ModelInstance *m) {
     (void)m; /* k > 0 and stiffness_scale > 0 are checked by the table */
-    return fmi2OK;
+    return FW_OK;
 }
 
 void model_initialize(ModelInstance *m) { (void)m; /* no states, no calculated parameters */ }
@@ -28,4 +28,12 @@ void model_update_outputs(ModelInstance *m, double t) {
     (void)t;
     v->contact_stiffness = contact ? v->stiffness_scale * v->k : 0.0;
     v->f = contact ? v->contact_stiffness * (v->x - v->surface) : 0.0;
+}
+
+FwStatus model_on_call(ModelInstance *m, FwCall call, const char *function, const VariableInfo *variable) {
+    (void)m; /* no call of the FMI is the model's concern */
+    (void)call;
+    (void)function;
+    (void)variable;
+    return FW_OK;
 }

@@ -8,8 +8,9 @@ One macro step k -> k+1, from t_k = t0 + k H (time is always the step count time
 accumulated step by step), reads top to bottom in :meth:`Execution._macro_step`:
 
 1. conditions still waiting are checked on the values at t_k (a condition that holds schedules its
-   event here or `delay` later); events due at t_k are applied and direct feed-through is
-   re-evaluated;
+   event here or `delay` later; one to be located is found inside the last step by rolling every FMU
+   back to t_k-1 and bisecting, its event applied there); events due at t_k are applied and direct
+   feed-through is re-evaluated;
 2. the values at t_k are recorded (every `decimation`-th step), stamped t_k;
 3. the outputs at t_k enter the history from which inputs are extrapolated: order 0 holds y_k,
    orders 1 and 2 feed the mean of the linear/quadratic extrapolation over the step (the
@@ -39,13 +40,15 @@ import math
 from typing import TYPE_CHECKING, Callable, NamedTuple
 
 import numpy as np
-from scipy.optimize import brentq
 
+from .loops import LoopPlan, LoopSolver
 from .slaves import Component, ComponentError, EndRequested, StringTable
 
 if TYPE_CHECKING:
-    from .dependencies import AlgebraicLoop
     from .system import Event  # the structure's elements (Connection, Event, Settings) live there
+
+
+LOCATE_TOLERANCE = 1e-9  # a located condition's instant, relative to the macro step
 
 
 class SimulationFailed(RuntimeError):
@@ -94,26 +97,6 @@ class FeedthroughPlan(NamedTuple):
     evaluate: Callable[[float], None]
     output_signals: np.ndarray
     output_buffer: np.ndarray
-
-
-class LoopPlan(NamedTuple):
-    """An algebraic loop bound to the master's buffers: its members' feed-through plans in order,
-    the signals of its torn connections (the unknowns) and preallocated Newton arrays."""
-
-    loop: AlgebraicLoop
-    members: list  # FeedthroughPlan tuples
-    tear: np.ndarray  # signal indices of the torn connections' sources
-    guess: np.ndarray  # the unknowns t
-    value: np.ndarray  # G(t): what the loop gives back for them
-    probe: np.ndarray  # G(t + h e_j)
-    jacobian: np.ndarray  # dG/dt
-
-
-# Newton on the torn values t of an algebraic loop: G(t) - t = 0, G one pass through the members.
-LOOP_RTOL = 1e-10  # relative to max(|t|, |G(t)|) per unknown
-LOOP_ATOL = 1e-14  # [unit of the unknown] for unknowns at zero
-LOOP_MAX_ITERATIONS = 30
-LOOP_PERTURBATION = 1e-7  # relative forward-difference step of the Jacobian
 
 
 class Execution:
@@ -207,6 +190,7 @@ class Execution:
                                   for plan in (self._plans[name] for name in self.ft_order)]
         # algebraic loops: their members leave the plain plan and are iterated together, in its place
         self._loops = []
+        self._loop_solver = LoopSolver(self)
         loops = getattr(structure, "algebraic_loops", [])
         if loops:
             plans = dict(zip(self.ft_order, self._feedthrough_plan))
@@ -237,7 +221,8 @@ class Execution:
         self.condition_events = [ev for ev in structure.events if ev.condition is not None]
         column = {name: k for k, name in enumerate(self.columns)}
         self._conditions = [ev.condition.bind(column, self._stage) for ev in self.condition_events]
-        self.fired: list[tuple[float, Event]] = []  # (time the condition held [s], event) of this run
+        self.fired: list[tuple[float, Event, float | None]] = []  # (held [s], event, applied [s] when located)
+        self._saved_outputs, self._saved_step = np.zeros(len(self.outputs)), -1  # the rollback point
         self._reset_events()
         self.rows_written = 0
         self.ended: EndRequested | None = None  # an FMU's request to end the simulation, if one came
@@ -276,7 +261,7 @@ class Execution:
             self._raise_non_finite(self._step_of(time), time)
         for plan in self._schedule:
             if isinstance(plan, LoopPlan):
-                self._solve_loop(plan, time)
+                self._loop_solver.solve(plan, time)
                 continue
             _, sources, inputs, evaluate, output_signals, output_buffer = plan
             take(sources, out=inputs)
@@ -287,108 +272,6 @@ class Execution:
 
     def _step_of(self, time: float) -> int:
         return int(round((time - self.settings.start) / self.settings.step))
-
-    def _loop_pass(self, plan: LoopPlan, unknowns: np.ndarray, result: np.ndarray, time: float) -> None:
-        """G: the torn values in, one pass through the members, what the loop gives back for them."""
-        outputs = self.outputs
-        outputs.put(plan.tear, unknowns)
-        for _, sources, inputs, evaluate, output_signals, output_buffer in plan.members:
-            outputs.take(sources, out=inputs)
-            evaluate(time)
-            outputs.put(output_signals, output_buffer)
-            if not math.isfinite(output_buffer.sum()):  # caught before the next member is handed it
-                self._raise_non_finite(self._step_of(time), time)
-        outputs.take(plan.tear, out=result)
-
-    def _loop_residual(self, value: float, plan: LoopPlan, time: float) -> float:
-        """r(t) = G(t) - t of a loop with one unknown; the members are left evaluated at t."""
-        plan.guess[0] = value
-        self._loop_pass(plan, plan.guess, plan.value, time)
-        return float(plan.value[0]) - value
-
-    def _solve_loop(self, plan: LoopPlan, time: float) -> None:
-        """Newton iteration on r(t) = G(t) - t, the Jacobian by forward differences, starting from
-        the values of the last communication point. One unknown (the usual tear): safeguarded by a
-        bracket once r changes sign, so that a law with kinks or jumps (a contact yielding, a layer
-        cut through) converges to its fixed point, or to the jump the fixed point sits on, to within
-        LOOP_RTOL. The members are left evaluated at the solution."""
-        t, g = plan.guess, plan.value
-        self.outputs.take(plan.tear, out=t)
-        if len(t) == 1:
-            self._solve_scalar_loop(plan, time)
-            return
-        probe, jacobian = plan.probe, plan.jacobian
-        self._loop_pass(plan, t, g, time)
-        for _ in range(LOOP_MAX_ITERATIONS):
-            residual = g - t
-            scale = np.maximum(np.abs(t), np.abs(g))
-            if np.all(np.abs(residual) <= LOOP_RTOL * scale + LOOP_ATOL):
-                return
-            for j in range(len(t)):
-                h = LOOP_PERTURBATION * max(scale[j], LOOP_ATOL)
-                t[j] += h
-                self._loop_pass(plan, t, probe, time)
-                t[j] -= h
-                jacobian[:, j] = (probe - g) / h
-            try:
-                step = np.linalg.solve(jacobian - np.eye(len(t)), -residual)
-            except np.linalg.LinAlgError as exc:
-                self._loop_failed(plan, time, float(np.max(np.abs(residual))), str(exc))
-            t += step
-            self._loop_pass(plan, t, g, time)
-            if np.all(np.abs(step) <= LOOP_RTOL * scale + LOOP_ATOL):
-                return
-        self._loop_failed(plan, time, float(np.max(np.abs(g - t))))
-
-    def _solve_scalar_loop(self, plan: LoopPlan, time: float) -> None:
-        """Newton from the last value until r changes sign, then Brent's method on the bracket (a
-        steep or kinked law — a play taken up over a fraction of a newton — defeats plain Newton)."""
-        residual = self._loop_residual
-        value = float(plan.guess[0])
-        r = residual(value, plan, time)
-        for _ in range(LOOP_MAX_ITERATIONS):
-            scale = max(abs(value), abs(value + r))
-            tolerance = LOOP_RTOL * scale + LOOP_ATOL
-            if abs(r) <= tolerance:
-                return
-            h = LOOP_PERTURBATION * max(scale, LOOP_ATOL)
-            r_probe = residual(value + h, plan, time)
-            if (r_probe > 0) != (r > 0):
-                low, high = value, value + h
-            else:
-                slope = (r_probe - r) / h
-                candidate = value - r / slope if slope != 0 else value + r  # no slope: a substitution
-                r_candidate = residual(candidate, plan, time)
-                if (r_candidate > 0) == (r > 0) and abs(r_candidate) > 0.5 * abs(r) and slope != 0:
-                    # the probe's slope came from across a kink (the contact law's, within h): Newton
-                    # crawls; a substitution t <- G(t) is the step of the local slope G' ~ 0
-                    substituted = value + r
-                    r_substituted = residual(substituted, plan, time)
-                    if (r_substituted > 0) != (r > 0) or abs(r_substituted) < abs(r_candidate):
-                        candidate, r_candidate = substituted, r_substituted
-                    else:
-                        residual(candidate, plan, time)  # the members back at the Newton candidate
-                if (r_candidate > 0) == (r > 0):
-                    value, r = candidate, r_candidate
-                    continue
-                low, high = sorted((value, candidate))
-            try:
-                root = brentq(residual, low, high, args=(plan, time), xtol=LOOP_ATOL, rtol=LOOP_RTOL, maxiter=200)
-            except (RuntimeError, ValueError) as exc:  # no convergence in maxiter, or a non-finite value
-                self._loop_failed(plan, time, abs(r), str(exc))
-            r = residual(root, plan, time)  # the members evaluated at the root
-            if abs(r) > LOOP_RTOL * max(abs(root), abs(root + r)) + LOOP_ATOL:
-                # brentq converged in t, not in r: the law jumps there (a layer cut through within the
-                # bracket); accept the side of the jump with the smaller residual, within LOOP_RTOL in t
-                if abs(residual(root * (1 + LOOP_RTOL) + LOOP_ATOL, plan, time)) >= abs(r):
-                    residual(root, plan, time)
-            return
-        self._loop_failed(plan, time, abs(r))
-
-    def _loop_failed(self, plan: LoopPlan, time: float, residual: float, reason: str = "") -> None:
-        raise ComponentError(plan.loop.members[0], time, "an algebraic loop that did not converge",
-                             f"{plan.loop}: {reason or f'{LOOP_MAX_ITERATIONS} Newton iterations'}, residual "
-                             f"{residual:.3g} in the torn connections " + ", ".join(str(c) for c in plan.loop.tear))
 
     def run(self, progress=None) -> int:
         """Initialize and run all macro steps; returns the number of recorded rows.
@@ -420,9 +303,11 @@ class Execution:
             self._watch_conditions(k, t)
         if k == self._next_event_step:
             self._apply_events(k, t)
-        # 2. record the values at t_k
+        # 2. record the values at t_k; keep the state there while a condition is to be located
         if k % self.settings.decimation == 0:
             self._record_row(k)
+        if self._locating:
+            self._save_point(k)
         # 3. history: the rows rotate so that row k % 3 holds y_k (only needed to extrapolate)
         outputs, extrapolated = self.outputs, self.extrapolated
         order = min(self.settings.extrapolation, k)  # fewer past values at the start: lower order
@@ -488,6 +373,7 @@ class Execution:
         self._next_event = 0  # index into self.events
         self._due: list[tuple[int, int, Event]] = []  # condition events that fired: (step, declaration, event)
         self._watching = list(range(len(self.condition_events)))  # conditions not yet held
+        self._locating = [j for j in self._watching if self.condition_events[j].locate]
         self.fired = []
         self._schedule_next_event()
 
@@ -506,10 +392,20 @@ class Execution:
             raise ComponentError("events", t, "a condition that cannot be evaluated", str(exc)) from exc
         if not held:
             return
+        located = next((j for j in held if j in self._locating and self._saved_step == k - 1), None)
+        if located is not None:  # found inside the step just taken: applied there, the step taken again
+            self._watching.remove(located)
+            self._locating.remove(located)
+            self.fired.append(self._locate(located, k - 1))
+            self._saved_step = -1  # a second rollback would undo this event: the others at the boundary
+            self._watch_conditions(k, t)  # the others, on the values the located event changed
+            return
         for j in held:
             self._watching.remove(j)
             ev = self.condition_events[j]
-            self.fired.append((t, ev))
+            if j in self._locating:  # already at the start, or after another one's location
+                self._locating.remove(j)
+            self.fired.append((t, ev, None))
             self._due.append((k + math.ceil(ev.delay / self.settings.step - 1e-9), j, ev))
         self._due.sort(key=lambda item: (item[0], item[1]))
         self._schedule_next_event()
@@ -536,12 +432,66 @@ class Execution:
         (the first boundary at or past held + delay; None: after the run's end)."""
         H, t0 = self.settings.step, self.settings.start
         log = []
-        for held, ev in self.fired:
-            applied = t0 + (round((held - t0) / H) + math.ceil(ev.delay / H - 1e-9)) * H
+        for held, ev, located in self.fired:
+            applied = located if located is not None else t0 + (round((held - t0) / H) + math.ceil(ev.delay / H - 1e-9)) * H
             log.append({"when": ev.condition.text, "held_s": held, "delay_s": ev.delay,
                         "applied_s": applied if applied <= self.settings.stop + 1e-9 * H else None,
                         "set": f"{ev.component}.{ev.variable}", "value": ev.value})
         return log
+
+    # -- locating a condition inside a macro step (every component an FMU that saves its state) --
+
+    def _save_point(self, k: int) -> None:
+        for comp in self.components:
+            comp.save_state()
+        np.copyto(self._saved_outputs, self.outputs)
+        self._saved_step = k
+
+    def _restep(self, t: float, h: float) -> None:
+        """From the rollback point at t, every component steps h (inputs held from t) to t + h."""
+        for comp in self.components:
+            comp.restore_state(t)
+        np.copyto(self.outputs, self._saved_outputs)
+        self._advance(t, h)
+
+    def _advance(self, t: float, h: float) -> None:
+        take, put = self.outputs.take, self.outputs.put
+        for plan in self._stepping:
+            take(plan.sources, out=plan.inputs)
+            plan.do_step(t, h)
+            if self._gauss_seidel:
+                plan.read_outputs()
+                put(plan.output_signals, plan.output_buffer)
+        if not self._gauss_seidel:
+            for _, read_outputs, output_signals, output_buffer in self._jacobi_readers:
+                read_outputs()
+                put(output_signals, output_buffer)
+        self._evaluate_feedthrough(t + h)
+
+    def _locate(self, j: int, k: int) -> tuple[float, Event, float]:
+        """The first instant in (t_k, t_k+1] where condition j holds, by bisection on the step from the
+        rollback point at t_k (to LOCATE_TOLERANCE of H); its event is applied there and the step is
+        finished from there, so the run stays on its grid. Returns the fired-log entry."""
+        H = self.settings.step
+        t = self.settings.start + k * H
+        condition, ev = self._conditions[j], self.condition_events[j]
+        low, high = 0.0, H  # the condition does not hold at t + low, holds at t + high
+        while high - low > LOCATE_TOLERANCE * H:
+            middle = 0.5 * (low + high)
+            self._restep(t, middle)
+            self._stage_values(k + 1)
+            if condition(t + middle):
+                high = middle
+            else:
+                low = middle
+        self._restep(t, high)
+        self.by_name[ev.component].set_value(ev.variable, ev.value, t + high)
+        self._evaluate_feedthrough(t + high)
+        if high < H:
+            self._advance(t + high, H - high)
+        self._stage_values(k + 1)
+        self._staged = k + 1
+        return (t + high, ev, t + high)
 
     def _stage_values(self, k: int) -> None:
         for record in self._recorders:

@@ -81,6 +81,13 @@ class Component:
     def reset(self) -> None:
         raise NotImplementedError
 
+    def save_state(self) -> None:
+        """Keep the state to come back to (only FMUs that can: the structure checks)."""
+        raise NotImplementedError
+
+    def restore_state(self, time: float) -> None:
+        raise NotImplementedError
+
     def close(self) -> None:
         raise NotImplementedError
 
@@ -272,6 +279,7 @@ class FMUSlave(Component):
         self.state = "instantiated"
         self._now = 0.0  # [s] the FMU's time, for messages
         self._array_values: dict[int, object] = {}  # FMI 3.0: value reference -> the array's values as set
+        self._saved = None  # the FMU state a rollback returns to (save_state)
 
     _prefix = "fmi2"
 
@@ -493,11 +501,33 @@ class FMUSlave(Component):
 
     # -- life cycle --
 
+    # -- rollback (condition events located inside a macro step) --
+
+    def save_state(self) -> None:
+        """fmi2GetFMUstate into the one state this slave keeps (overwritten in place after the first)."""
+        if self._saved is None:
+            self._saved = ctypes.c_void_p()
+        self._check(self.function(f"{self._prefix}Get{self._state_word}")(self.instance, ctypes.byref(self._saved)),
+                    f"{self._prefix}Get{self._state_word}", self._now)
+
+    def restore_state(self, time: float) -> None:
+        self._check(self.function(f"{self._prefix}Set{self._state_word}")(self.instance, self._saved),
+                    f"{self._prefix}Set{self._state_word}", time)
+        self._now = time
+
+    _state_word = "FMUstate"  # fmi2GetFMUstate; FMI 3.0: fmi3GetFMUState
+
+    def _free_saved_state(self) -> None:
+        if self._saved is not None and self.state not in ("fatal", "freed"):
+            self.function(f"{self._prefix}Free{self._state_word}")(self.instance, ctypes.byref(self._saved))
+        self._saved = None
+
     def reset(self):
         """Back to the instantiated state, ready for a new initialization (never a second
         setupExperiment on an initialized FMU): fmi2Terminate, then fmi2Reset."""
         if self.state == "fatal":
             raise ComponentError(self.name, self._now, "fatal", "an FMU instance that returned fatal cannot be reused")
+        self._free_saved_state()
         if self.state == "initialized":
             self._teardown_call("Terminate")
         if self.state in ("initialized", "error", "terminated"):
@@ -526,6 +556,7 @@ class FMUSlave(Component):
         if self.state in ("freed", "new"):
             return
         try:
+            self._free_saved_state()
             if self.state == "initialized":
                 self._teardown_call("Terminate")
             if self.state != "fatal":  # after fatal no function may be called, not even FreeInstance
@@ -544,6 +575,7 @@ class FMI3Slave(FMUSlave):
     TYPES = FMI3_TYPES
     STATUS = {k: v.replace("fmi2", "fmi3") for k, v in FMI_STATUS.items()}
     _prefix = "fmi3"
+    _state_word = "FMUState"
 
     def _instantiate(self, md) -> None:
         from fmpy.fmi3 import FMU3Slave

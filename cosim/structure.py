@@ -37,7 +37,7 @@ TOP_KEYS = {"title", "description", "connections", "simulation", "components", "
 SIMULATION_KEYS = {"start", "stop", "step", "algorithm", "extrapolation", "order", "feedthrough"}
 FEEDTHROUGH = ("evaluate", "delayed")  # FMUs' direct feed-through evaluated at communication points, or not
 COMPONENT_KEYS = {"fmu", "block", "parameters", "step_multiple"}
-EVENT_KEYS = {"time", "when", "delay", "set", "value"}
+EVENT_KEYS = {"time", "when", "delay", "locate", "set", "value"}
 RECORD_KEYS = {"variables", "decimation"}
 OUTPUT_KEYS = {"folder", "format"}
 ANALYSIS_KEYS = {"kind", "signals"}
@@ -454,7 +454,30 @@ class _Loader:
             if spec.kind not in NUMERIC_KINDS:
                 raise check.error(f"{key}.when", f"{ref} is a {spec.type}, not a number: a condition compares numbers")
         delay = check.number(ev.get("delay", 0.0), f"{key}.delay", minimum=0.0)
-        return Event(math.nan, name, var, value, -1, condition=condition, delay=float(delay))
+        locate = check.boolean(ev.get("locate", False), f"{key}.locate")
+        if locate:
+            self.check_locatable(key, components, delay)
+        return Event(math.nan, name, var, value, -1, condition=condition, delay=float(delay), locate=locate)
+
+    def check_locatable(self, key: str, components, delay: float) -> None:
+        """Locating a condition inside a macro step rolls every component back to the step's start and
+        steps it again with shorter steps: each must save and restore its state and take any step."""
+        why = []
+        for comp in components.values():
+            if comp.kind != "fmu":
+                why.append(f"{comp.name} is a Python block (its state cannot be rolled back)")
+            elif not comp.model.can_get_and_set_state:
+                why.append(f"{comp.name} cannot save and restore its state (canGetAndSetFMUstate is false)")
+            elif not comp.model.can_handle_variable_step:
+                why.append(f"{comp.name} takes only its fixed step (canHandleVariableCommunicationStepSize is false)")
+            elif comp.step_multiple != 1:
+                why.append(f"{comp.name} steps at a multiple of the macro step")
+        if delay:
+            why.append("a located event has no delay")
+        if why:
+            raise self.check.error(f"{key}.locate", "cannot locate the condition inside a macro step: "
+                                   + "; ".join(why) + " (without 'locate' it is applied at the boundary where "
+                                   "it first holds)")
 
     # -- [record], [output], [analysis]
 

@@ -35,6 +35,7 @@ class Event:
     step: int = 0
     condition: object = None  # cosim.conditions.Condition
     delay: float = 0.0  # [s]
+    locate: bool = False  # a condition event located inside the macro step (rollback and bisection)
 
 
 @dataclass

@@ -257,9 +257,9 @@ def test_a_non_finite_connected_output_stops_the_run_naming_it():
 # ---- cosim validate accepts exactly what cosim run accepts ------------------------------------------
 
 
-def _rewritten(tmp_path: Path, name: str, edit) -> Path:
-    """A copy of TypesFeedthrough.fmu whose modelDescription.xml went through `edit`."""
-    source, target = Path(fmu("TypesFeedthrough")), tmp_path / f"{name}.fmu"
+def _rewritten(tmp_path: Path, name: str, edit, source: str | None = None) -> Path:
+    """A copy of an FMU (TypesFeedthrough.fmu) whose modelDescription.xml went through `edit`."""
+    source, target = Path(source or fmu("TypesFeedthrough")), tmp_path / f"{name}.fmu"
     with zipfile.ZipFile(source) as zin, zipfile.ZipFile(target, "w") as zout:
         for item in zin.infolist():
             data = zin.read(item.filename)
@@ -353,3 +353,58 @@ def test_capability_flags_that_forbid_a_scenario_are_honoured(tmp_path, flag, tw
 def test_an_unknown_feedthrough_setting_is_refused():
     with pytest.raises(ScenarioError, match="simulation.feedthrough"):
         cosim.load(_scenario(), {"simulation.feedthrough": "late"})
+
+
+# ---- a condition located inside the macro step: rollback by the FMU state, bisection ----------------
+
+
+def _oscillator(locate: bool, step: float = 1e-3) -> str:
+    return f"""
+connections = ["spring.f -> mass.f", "mass.x -> spring.x", "mass.v -> spring.v"]
+[simulation]
+stop = 0.3
+step = {step}
+[components.mass]
+fmu = "{fmu('Mass')}"
+parameters = {{ x0 = 0.1 }}
+[components.spring]
+fmu = "{fmu('SpringDamper')}"
+[[events]]
+when = "mass.x < 0"
+locate = {str(locate).lower()}
+set = "spring.d"
+value = 20.0
+"""
+
+
+def test_a_located_condition_is_found_inside_the_step_and_its_event_applied_there():
+    boundary = cosim.run(_oscillator(False), write_files=False)
+    located = cosim.run(_oscillator(True), write_files=False)
+    held_boundary, held = boundary.fired_events[0]["held_s"], located.fired_events[0]["held_s"]
+    x = boundary.frame["mass.x"]
+    after = x.index[x.lt(0)][0]  # the first grid point where it holds: the boundary's event time
+    before = x.index[x.index.get_loc(after) - 1]
+    assert held_boundary == pytest.approx(after)
+    crossing = before + (after - before) * x[before] / (x[before] - x[after])  # x is straight there (x'' ~ 0)
+    assert before < held < after and abs(held - crossing) < 2e-6, (held, crossing)
+    assert located.fired_events[0]["applied_s"] == held  # applied where it was found
+    # (the located instant is the co-simulated trajectory's crossing: against the oscillator's analytic
+    # first zero, 0.16228 s, both runs carry the coupling's phase error at H = 1 ms, about 3e-4 s)
+    # the damping came in earlier: the located run is already slower at the next grid point
+    assert abs(located.frame["mass.v"].loc[after]) < abs(boundary.frame["mass.v"].loc[after])
+    assert list(located.frame.index) == list(boundary.frame.index)  # the record stays on the grid
+
+
+def test_locate_is_refused_where_a_component_cannot_be_rolled_back(tmp_path):
+    with_block = _oscillator(True).replace('"spring.f -> mass.f", ', "").replace(
+        "[[events]]", '[reference]\ntarget = "mass.f"\nkind = "constant"\nvalue = 0.0\n\n[[events]]')
+    with pytest.raises(ScenarioError, match="reference is a Python block"):
+        cosim.load(with_block)
+    with pytest.raises(ScenarioError, match="no delay"):
+        cosim.load(_oscillator(True).replace("locate = true", "locate = true\ndelay = 0.01"))
+    no_state = _rewritten(tmp_path, "no_state", lambda xml: xml.replace('canGetAndSetFMUstate="true"',
+                                                                        'canGetAndSetFMUstate="false"'),
+                          source=fmu("SpringDamper"))
+    with pytest.raises(ScenarioError, match="canGetAndSetFMUstate"):
+        cosim.load(_oscillator(True).replace(fmu("SpringDamper"), str(no_state)))
+    assert cosim.load(_oscillator(False).replace(fmu("SpringDamper"), str(no_state)))  # at the boundary it runs

@@ -312,7 +312,7 @@ def test_the_scalar_loop_solver_does_not_crawl_at_a_kink_next_to_the_solution():
     slope calls for, and converge (measured on the full operation, 3.1 mm insulation, seed 2)."""
     from types import SimpleNamespace
 
-    from cosim.master import LOOP_ATOL, LOOP_RTOL, Execution
+    from cosim.loops import LOOP_ATOL, LOOP_RTOL, LoopSolver
 
     fixed_point = 0.029863925817584
     kink = fixed_point + 1e-9  # inside the forward-difference probe (1e-7 relative ~ 3e-9)
@@ -326,7 +326,7 @@ def test_the_scalar_loop_solver_does_not_crawl_at_a_kink_next_to_the_solution():
     solver = SimpleNamespace(_loop_residual=residual)
     solver._loop_failed = lambda plan, time, r, reason="": pytest.fail(f"did not converge: residual {r}")
     plan = SimpleNamespace(guess=np.array([fixed_point + 4.7e-12]))
-    Execution._solve_scalar_loop(solver, plan, 2.001)
+    LoopSolver._solve_scalar_loop(solver, plan, 2.001)
     solution, evaluations = calls[-1], len(calls)  # the members are left evaluated at the solution
     assert abs(residual(solution, plan, 0.0)) <= LOOP_RTOL * fixed_point + LOOP_ATOL
     assert evaluations < 12

@@ -4,7 +4,8 @@
 A *model set* is a source directory whose subfolders each hold one model of the same shape::
 
     <set>/<folder>/<Model>.mo      the model in Modelica: the readable specification
-    <set>/<folder>/model.c         its equations for the shared framework (the hooks of fmu_framework.h)
+    <set>/<folder>/model.c         its equations for the shared framework (the hooks of fmu_framework.h;
+                                   the optional model_on_call only with ``[model] on_call = true``)
     <set>/<folder>/variables.toml  the variable table; ``[model] identifier`` names the FMU
     <set>/<folder>/README.md       a short readme
 
@@ -34,6 +35,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -140,6 +142,7 @@ def generate_header(table: ModelTable, token: str) -> str:
         *_n_states_lines(table),
         f"#define N_STATES_ALLOC {max(1, len(table.states))}",
         f"#define MODEL_FEEDTHROUGH {1 if table.feedthrough else 0}",
+        f"#define MODEL_ON_CALL {1 if table.on_call else 0} /* [model] on_call: model.c defines model_on_call */",
         "",
     ]
     if any(v.fmi3_only for v in table.variables):  # include fmu_framework.h first: it defines FwBinary
@@ -224,7 +227,7 @@ def generate_table_source(table: ModelTable) -> str:
 
 
 # the framework's sources (models_src/framework/): the core, then one FMI layer per version
-CORE_SOURCES = ["fmu_framework.c", "fmu_memory.c", "fmu_state.c", "fmu_solver.c"]
+CORE_SOURCES = ["fmu_framework.c", "fmu_access.c", "fmu_memory.c", "fmu_state.c", "fmu_solver.c"]
 API_SOURCES = {2: "fmi2_api.c", 3: "fmi3_api.c"}
 
 
@@ -365,12 +368,29 @@ def _instantiation_token(table: ModelTable, model_c: bytes, fmi_version: int) ->
     return "{" + str(uuid.UUID(digest.hexdigest()[:32])) + "}"
 
 
+# a definition of the optional hook in model.c (a line that starts it)
+_ON_CALL_DEFINITION = re.compile(rb"^[ \t]*FwStatus[ \t]+model_on_call[ \t]*\(", re.MULTILINE)
+
+
+def _check_on_call(table: ModelTable, model_c: bytes) -> None:
+    """model.c defines model_on_call exactly when its table says ``[model] on_call = true``: a hook the
+    framework would never call, or a call of one not defined, is an error of the model folder."""
+    defined = _ON_CALL_DEFINITION.search(model_c) is not None
+    where = f"{_shown(table.folder)}/"
+    if defined and not table.on_call:
+        raise BuildError(f"{where}model.c defines model_on_call, but variables.toml does not say "
+                         "[model] on_call = true (the framework would never call it)")
+    if table.on_call and not defined:
+        raise BuildError(f"{where}variables.toml says [model] on_call = true, but model.c defines no model_on_call")
+
+
 def _stage(folder: Path, staging: Path, fmi_version: int) -> ModelTable:
     table = load_table(folder)
     refused = _versions_refused(folder, fmi_version)
     if refused:
         raise BuildError(refused)
     model_c = (folder / "model.c").read_bytes()
+    _check_on_call(table, model_c)
     token = _instantiation_token(table, model_c, fmi_version)
     sources = staging / "sources"
     sources.mkdir(parents=True)

@@ -24,7 +24,10 @@ and Binary:
   scalar Real.
 
 ``[model] fmi`` lists the FMI versions the model builds as, ``[2, 3]`` by default; a model with an FMI
-3.0-only type or an array must say ``fmi = [3]``.
+3.0-only type or an array must say ``fmi = [3]``. ``[model] on_call = true`` says that ``model.c``
+defines the optional hook ``model_on_call`` (``fmu_framework.h``), which the framework then calls before
+each FMI call it carries out; without it (``false``, the default) the model defines no such hook and
+every call goes on as if it had returned FW_OK.
 
 :mod:`cosim.fmu_build` generates the C sources and (through :mod:`cosim.fmu_xml`) the model
 description from the checked table.
@@ -120,6 +123,7 @@ class ModelTable:
     default_step: float
     enumerations: dict[str, list[str]] = field(default_factory=dict)  # declared type -> item names
     fmi_versions: tuple[int, ...] = FMI_VERSIONS  # what it builds as ([model] fmi)
+    on_call: bool = False  # model.c defines the hook model_on_call ([model] on_call)
 
     @property
     def states(self) -> list[Variable]:
@@ -300,6 +304,9 @@ def load_table(folder: Path) -> ModelTable:
         variables.append(Variable(**row))
     enumerations = _resolve_enumerations(path, variables)
     versions = fmi_versions_of(path, model)
+    on_call = model.get("on_call", False)
+    if not isinstance(on_call, bool):
+        raise BuildError(f"{path}: [model] on_call must be true or false, got {on_call!r}")
     for v in variables:
         if v.fmi3_only and 2 in versions:
             what = f"an array (dimensions {v.dimensions})" if v.dimensions else f"of type {v.type}"
@@ -339,4 +346,5 @@ def load_table(folder: Path) -> ModelTable:
         default_step=float(model.get("default_step", 1e-3)),
         enumerations=enumerations,
         fmi_versions=versions,
+        on_call=on_call,
     )

@@ -1,14 +1,17 @@
 import gc
 import getpass
+import json
 import os
 import re
 import shutil
+import subprocess
 import tempfile
+import zipfile
 from pathlib import Path
 
 import pytest
 
-from cosim.fmu_build import TEST_MODELS, ensure_built, model_identifiers
+from cosim.fmu_build import MODELS_SRC, TEST_MODELS, ensure_built, model_identifiers
 from fmu_instance import FMUInstance
 
 # ---- a private temporary directory for the session, and the check that tests leave it empty -------
@@ -161,12 +164,45 @@ def hand_set(controller: str, component: str = "controller") -> dict:
     return {f"{component}.{name}": value for name, value in hand_defaults(controller).items()}
 
 
+_FMUS: dict[tuple[str, int], str] = {}  # (identifier, FMI version) -> path, once built in this session
+
+
 def fmu(identifier: str, fmi_version: int = 2) -> str:
     """One FMU by model identifier, a plant model of models_src/ or a test model of tests/models/
-    (built on demand), for test modules that need only their own; FMI 2.0, or 3.0 with fmi_version=3."""
-    if identifier in model_identifiers(TEST_MODELS):
-        return str(ensure_built([identifier], source_dir=TEST_MODELS, fmi_version=fmi_version)[0])
-    return str(ensure_built([identifier], fmi_version=fmi_version)[0])
+    (built on demand), for test modules that need only their own; FMI 2.0, or 3.0 with fmi_version=3.
+    Checked against its sources once per session (tests change no model source in place)."""
+    key = (identifier, fmi_version)
+    if key not in _FMUS:
+        source_dir = TEST_MODELS if identifier in model_identifiers(TEST_MODELS) else MODELS_SRC
+        _FMUS[key] = str(ensure_built([identifier], source_dir=source_dir, fmi_version=fmi_version)[0])
+    return _FMUS[key]
+
+
+@pytest.fixture
+def reused_builds(monkeypatch):
+    """ensure_built without the compiler, for tests of what it decides (which FMUs, which versions, the
+    messages, the hash records): build_fmu copies this session's build of the same model (identifier and
+    FMI version, from the same sources) into the output directory. Yields the list of build_fmu calls,
+    each (model folder, output directory, FMI version). The compiling itself is tested where the
+    session's FMUs are built and by a set of one's own in tests/test_build.py."""
+    from cosim import fmu_build
+
+    calls: list[tuple[Path, Path, int]] = []
+    compile_fmu = fmu_build.build_fmu
+    session_dirs = {fmu_build.default_out_dir(source_dir, version)
+                    for source_dir in (MODELS_SRC, TEST_MODELS) for version in (2, 3)}
+
+    def build_fmu(folder: Path, out_dir: Path, fmi_version: int = 2) -> Path:
+        if Path(out_dir).resolve() in session_dirs:  # the session's own build, which the copy is made of
+            return compile_fmu(folder, out_dir, fmi_version)
+        calls.append((folder, out_dir, fmi_version))
+        identifier = fmu_build.load_table(folder).identifier
+        target = Path(out_dir) / f"{identifier}.fmu"
+        shutil.copyfile(fmu(identifier, fmi_version), target)
+        return target
+
+    monkeypatch.setattr(fmu_build, "build_fmu", build_fmu)
+    yield calls
 
 
 @pytest.fixture
@@ -197,3 +233,48 @@ def fmu_instance():
         except Exception as exc:  # close the others all the same
             errors.append(f"{instance!r}: {exc}")
     assert not errors, errors
+
+
+# ---- model folders and FMU sources of a test's own ----------------------------------------------
+
+
+def write_table(folder: Path, rows: list[dict], **model) -> Path:
+    """A model folder `folder` with a variables.toml of the variable rows `rows` (each a dict of the
+    row's keys), its [model] identifier "T", description "t" and the further keys `model` (e.g.
+    fmi=[3]), for tests of the table's syntax: returns the folder."""
+    folder.mkdir(parents=True, exist_ok=True)
+    header = {"identifier": "T", "description": "t", **model}
+    text = ["[model]\n" + "".join(f"{key} = {json.dumps(value)}\n" for key, value in header.items())]
+    for row in rows:
+        text.append("[[variable]]\n" + "".join(f"{key} = {json.dumps(value)}\n" for key, value in row.items()))
+    (folder / "variables.toml").write_text("\n".join(text))
+    return folder
+
+
+def run_sanitized(fmu_path: str | Path, source_files: list[str], driver_text: str, tmp_path: Path) -> None:
+    """The C sources `source_files` an FMU carries (its sources/), compiled with `driver_text` as
+    driver.c under -fsanitize=address,undefined and run: the driver must exit 0 and print "done" last,
+    with no leak, use after free, overflow (LeakSanitizer runs at exit) or undefined behaviour. The
+    test is skipped where there is no C compiler or it has no sanitizers."""
+    import fmpy
+
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        pytest.skip("no C compiler")
+    with zipfile.ZipFile(fmu_path) as archive:
+        archive.extractall(tmp_path)
+    sources = tmp_path / "sources"
+    (sources / "driver.c").write_text(driver_text)
+    includes = Path(fmpy.__file__).parent / "c-code"
+    files = [str(sources / name) for name in source_files] + [str(sources / "driver.c")]
+    exe = tmp_path / "driver"
+    build = subprocess.run([compiler, "-std=c99", "-g", "-fsanitize=address,undefined", "-fno-omit-frame-pointer",
+                            f"-I{sources}", f"-I{includes}", *files, "-lm", "-o", str(exe)],
+                           capture_output=True, text=True, timeout=300)
+    if build.returncode != 0 and "sanitize" in build.stderr:
+        pytest.skip(f"the compiler has no sanitizers: {build.stderr[-300:]}")
+    assert build.returncode == 0, build.stderr
+    run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120,
+                         env={"ASAN_OPTIONS": "detect_leaks=1", "UBSAN_OPTIONS": "halt_on_error=1"})
+    assert run.returncode == 0 and run.stdout.splitlines()[-1] == "done", run.stdout[-2000:] + run.stderr[-4000:]
+    assert "runtime error" not in run.stderr, run.stderr[-4000:]

@@ -18,9 +18,10 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.validation import validate_fmu
 
 from conftest import fmu
+from cosim import cli
 from cosim.fmu_build import (
-    FMU_DIR, MODELS_SRC, ROOT, TEST_FMU_DIR, TEST_MODELS, BuildError, default_out_dir, ensure_built, model_folders,
-    model_identifiers, source_hash,
+    FMU_DIR, MODELS_SRC, ROOT, TEST_FMU_DIR, TEST_MODELS, BuildError, build_fmu, default_out_dir, ensure_built,
+    generate_header, load_table, model_folders, model_identifiers, source_hash,
 )
 
 PLANT_MODELS = ["CablePlant", "GearTrain", "ServoMotor"]
@@ -46,19 +47,19 @@ def test_validate_reports_no_problems_for_the_three_fmus(plant_fmus):
         assert f"{identifier}.fmu: no problems" in proc.stdout
 
 
-def test_validate_reports_a_broken_fmu(tmp_path):
+def test_validate_reports_a_broken_fmu(tmp_path, capsys):
+    """The command in this process (the one above runs it as a user does)."""
     broken = tmp_path / "Broken.fmu"
     broken.write_bytes(b"not a zip")
-    proc = subprocess.run([sys.executable, "-m", "cosim.cli", "validate", str(broken)], capture_output=True,
-                          text=True, timeout=120)
-    assert proc.returncode == 1 and "problem" in proc.stdout
+    assert cli.main(["validate", str(broken)]) == 1
+    assert "problem" in capsys.readouterr().out
 
 
 def test_fmus_carry_their_sources_and_rebuild_from_them(tmp_path):
     """A source FMU: delete its binary, compile the sources it carries with fmpy, same results."""
     for identifier in model_identifiers():
         names = zipfile.ZipFile(fmu(identifier)).namelist()
-        for source in ("sources/fmu_framework.c", "sources/model.c", "sources/model_table.c",
+        for source in ("sources/fmu_framework.c", "sources/fmu_access.c", "sources/model.c", "sources/model_table.c",
                        "sources/model_variables.h", "sources/fmu_framework.h"):
             assert source in names, (identifier, source)
         assert any(n.startswith("binaries/linux64/") for n in names)
@@ -77,7 +78,7 @@ def test_fmus_carry_their_sources_and_rebuild_from_them(tmp_path):
     shutil.rmtree(unzipped)
 
 
-def test_build_is_skipped_when_sources_are_unchanged(tmp_path):
+def test_build_is_skipped_when_sources_are_unchanged(tmp_path, reused_builds):
     messages = []
     ensure_built(["ServoMotor"], out_dir=tmp_path, log=messages.append)
     assert messages == ["building ServoMotor.fmu from models_src/servo_motor/"]
@@ -86,6 +87,8 @@ def test_build_is_skipped_when_sources_are_unchanged(tmp_path):
     (tmp_path / "ServoMotor.fmu").unlink()
     ensure_built(["ServoMotor"], out_dir=tmp_path, log=messages.append)
     assert len(messages) == 2  # a missing FMU is rebuilt
+    assert reused_builds == [(MODELS_SRC / "servo_motor", tmp_path, 2)] * 2
+    assert (tmp_path / "ServoMotor.fmu").is_file()
     hashes = {source_hash(folder) for folder in [*model_folders().values(), *model_folders(TEST_MODELS).values()]}
     assert len(hashes) == 8
 
@@ -124,6 +127,31 @@ def test_model_sets_are_discovered_from_their_variable_tables(tmp_path):
         model_folders(own)
     with pytest.raises(BuildError, match="no such model source directory"):
         model_folders(tmp_path / "missing")
+
+
+def test_the_hook_model_on_call_is_optional_and_declared_in_the_table(tmp_path):
+    """model.c defines model_on_call exactly when variables.toml says [model] on_call = true, which the
+    header passes on to the framework (MODEL_ON_CALL); either without the other is refused before
+    anything is compiled."""
+    assert "#define MODEL_ON_CALL 1 " in generate_header(load_table(TEST_MODELS / "types_feedthrough"), "{t}")
+    assert "#define MODEL_ON_CALL 0 " in generate_header(load_table(MODELS_SRC / "servo_motor"), "{t}")
+    folder = tmp_path / "set" / "mass"
+    shutil.copytree(TEST_MODELS / "mass", folder)
+    model_c, table = folder / "model.c", folder / "variables.toml"
+    original = model_c.read_text()
+    model_c.write_text(original + "\nFwStatus model_on_call(ModelInstance *m, FwCall call, const char *function,\n"
+                       "                       const VariableInfo *variable) {\n    return FW_OK;\n}\n")
+    with pytest.raises(BuildError, match=r"model\.c defines model_on_call, but variables\.toml does not say "
+                                         r"\[model\] on_call = true"):
+        build_fmu(folder, tmp_path / "out")
+    model_c.write_text(original)
+    table.write_text(table.read_text().replace("[model]\n", "[model]\non_call = true\n", 1))
+    with pytest.raises(BuildError, match=r"says \[model\] on_call = true, but model\.c defines no model_on_call"):
+        build_fmu(folder, tmp_path / "out")
+    table.write_text(table.read_text().replace("on_call = true", 'on_call = "yes"'))
+    with pytest.raises(BuildError, match=r"\[model\] on_call must be true or false, got 'yes'"):
+        load_table(folder)
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
 
 
 def test_test_models_build_into_their_own_folder_and_validate(test_fmus):

@@ -12,10 +12,8 @@ from __future__ import annotations
 import json
 import re
 import shutil
-import subprocess
 import sys
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -24,6 +22,8 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
 import cosim
+from conftest import write_table
+from cosim import cli
 from cosim.fmu_build import (
     MODELS_SRC, TEST_MODELS, BuildError, build_fmu, default_out_dir, ensure_built, generate_header,
     generate_table_source, load_table, model_identifiers, source_files, source_hash,
@@ -90,18 +90,18 @@ def test_the_fmi3_types_description_declares_every_type_and_the_arrays(fmi3_fmus
     assert (var["x"].initial, var["x"].start, var["string_prefix"].start) == ("exact", "1.0", "")
 
 
-def test_cosim_build_and_validate_take_fmi3(fmi3_fmus):
-    """`cosim build --fmi 3` (up to date: nothing rebuilt) and `cosim validate` of the FMI 3.0 FMUs."""
-    build = subprocess.run([sys.executable, "-m", "cosim.cli", "build", "--fmi", "3"], capture_output=True,
-                           text=True, timeout=600)
-    assert build.returncode == 0, build.stdout + build.stderr
-    assert "building" not in build.stdout
-    assert [line.split()[0] for line in build.stdout.splitlines()] == [
+def test_cosim_build_and_validate_take_fmi3(fmi3_fmus, capsys):
+    """`cosim build --fmi 3` (up to date: nothing rebuilt) and `cosim validate` of the FMI 3.0 FMUs, in
+    this process (tests/test_build.py runs `cosim validate` as a user does)."""
+    assert cli.main(["build", "--fmi", "3"]) == 0
+    build = capsys.readouterr()
+    assert "building" not in build.out, build.out + build.err
+    assert [line.split()[0] for line in build.out.splitlines()] == [
         str(default_out_dir(MODELS_SRC, 3) / f"{i}.fmu") for i in PLANT]
-    validate = subprocess.run([sys.executable, "-m", "cosim.cli", "validate", *fmi3_fmus.values()],
-                              capture_output=True, text=True, timeout=600)
-    assert validate.returncode == 0, validate.stdout + validate.stderr
-    assert validate.stdout.count(": no problems") == len(fmi3_fmus)
+    code = cli.main(["validate", *fmi3_fmus.values()])
+    validate = capsys.readouterr()
+    assert code == 0, validate.out + validate.err
+    assert validate.out.count(": no problems") == len(fmi3_fmus)
 
 
 # ---- one version or both -------------------------------------------------------------------------------
@@ -119,9 +119,10 @@ def test_an_fmi3_only_model_has_no_fmi2_build(tmp_path):
         ensure_built(fmi_version=4)
 
 
-def test_fmi3_builds_have_hash_records_of_their_own(tmp_path):
+def test_fmi3_builds_have_hash_records_of_their_own(tmp_path, reused_builds):
     """A model marked fmi = [2] is left out of an FMI 3.0 build of its set, one marked [2, 3] builds as
-    both, each version with its own content hash and record."""
+    both, each version with its own content hash and record (the build itself: conftest's
+    reused_builds)."""
     own = tmp_path / "set"
     shutil.copytree(TEST_MODELS / "mass", own / "mass")
     shutil.copytree(TEST_MODELS / "spring_damper", own / "spring")
@@ -132,6 +133,7 @@ def test_fmi3_builds_have_hash_records_of_their_own(tmp_path):
     (path,) = ensure_built(source_dir=own, out_dir=tmp_path / "out", fmi_version=3, log=messages.append)
     assert path == tmp_path / "out" / "Mass.fmu" and read_model_description(str(path)).fmiVersion == "3.0"
     assert messages == [f"building Mass.fmu (FMI 3.0) from {own / 'mass'}/"]
+    assert reused_builds == [(own / "mass", tmp_path / "out", 3)]
     ensure_built(source_dir=own, out_dir=tmp_path / "out", fmi_version=3, log=messages.append)
     assert len(messages) == 1  # up to date
     recorded = json.loads((tmp_path / "out" / ".build_hash.json").read_text())
@@ -182,17 +184,8 @@ def test_fmpy_and_cosim_agree_on_each_fmi3_fmu_alone(fmi3_fmus, identifier):
 # ---- the variable-table syntax of FMI 3.0 -------------------------------------------------------------------
 
 
-def _write_table(folder: Path, rows: list[dict], fmi=(3,)) -> Path:
-    folder.mkdir(parents=True, exist_ok=True)
-    text = [f'[model]\nidentifier = "T"\ndescription = "t"\nfmi = {list(fmi)}\n']
-    for row in rows:
-        text.append("[[variable]]\n" + "".join(f"{key} = {json.dumps(value)}\n" for key, value in row.items()))
-    (folder / "variables.toml").write_text("\n".join(text))
-    return folder
-
-
 def test_the_table_generates_c_of_every_fmi3_type_and_array(tmp_path):
-    table = load_table(_write_table(tmp_path / "t", [
+    table = load_table(write_table(tmp_path / "t", [
         {"name": "m", "causality": "parameter", "unit": "", "dimensions": [2, 2], "start": [[1, 2], [3, 4]],
          "description": "d"},
         {"name": "v", "type": "Int16", "causality": "input", "dimensions": [3], "start": -5, "description": "d"},
@@ -203,7 +196,7 @@ def test_the_table_generates_c_of_every_fmi3_type_and_array(tmp_path):
         {"name": "e", "type": "Binary", "causality": "output", "description": "d"},
         {"name": "k", "type": "Boolean", "causality": "input", "dimensions": [2], "start": [True, False],
          "description": "d"},
-    ]))
+    ], fmi=[3]))
     m, v = table.variables[:2]
     assert (m.start, m.size, v.start) == ([1, 2, 3, 4], 4, [-5, -5, -5])  # flattened; one for all
     header = generate_header(table, "{token}")
@@ -220,9 +213,9 @@ def test_the_table_generates_c_of_every_fmi3_type_and_array(tmp_path):
     assert rows["m"].endswith(", 4, fw_start_m},") and rows["e"].endswith(", 1, NULL},")
     assert "TYPE_FLOAT32" in rows["f"] and "TYPE_BINARY" in rows["b"]
     with pytest.raises(BuildError, match="exists in FMI 3.0 only: the model must say"):
-        load_table(_write_table(tmp_path / "two", [
+        load_table(write_table(tmp_path / "two", [
             {"name": "f", "type": "Float32", "causality": "input", "unit": "", "start": 0.0, "description": "d"}],
-            fmi=(2, 3)))
+            fmi=[2, 3]))
 
 
 @pytest.mark.parametrize("row, message", [
@@ -246,13 +239,13 @@ def test_the_table_generates_c_of_every_fmi3_type_and_array(tmp_path):
 def test_the_table_refuses_fmi3_values_the_types_cannot_carry(tmp_path, row, message):
     merged = {"name": "v", "causality": "input", "description": "d", **row}
     with pytest.raises(BuildError, match=re.escape(message)):
-        load_table(_write_table(tmp_path / "t", [merged]))
+        load_table(write_table(tmp_path / "t", [merged], fmi=[3]))
 
 
 def test_the_table_refuses_unknown_fmi_versions(tmp_path):
-    for fmi in ((4,), (), (3, 3)):
+    for fmi in ([4], [], [3, 3]):
         with pytest.raises(BuildError, match=r"\[model\] fmi must list the FMI versions"):
-            load_table(_write_table(tmp_path / "t", [], fmi=fmi))
+            load_table(write_table(tmp_path / "t", [], fmi=fmi))
 
 
 if __name__ == "__main__":

@@ -9,10 +9,7 @@ from __future__ import annotations
 
 import ctypes
 import math
-import shutil
-import subprocess
 import sys
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +21,7 @@ from fmpy.fmi3 import (
     fmi3UnlockPreemptionCallback,
 )
 
+from conftest import run_sanitized
 from cosim.fmu_build import source_files
 
 SCALARS = ["float64", "float32", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64",
@@ -514,28 +512,7 @@ int main(void) {
 def test_fmi3_memory_is_clean_under_address_sanitizer(fmi3_fmus, tmp_path):
     """Fmi3Types' own FMI 3.0 sources with the driver above and -fsanitize=address,undefined: no leak,
     no use after free, no overflow (LeakSanitizer runs at exit)."""
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    if compiler is None:
-        pytest.skip("no C compiler")
-    with zipfile.ZipFile(fmi3_fmus["Fmi3Types"]) as archive:
-        archive.extractall(tmp_path)
-    sources = tmp_path / "sources"
-    (sources / "driver.c").write_text(ASAN_DRIVER)
-    import fmpy
-
-    includes = Path(fmpy.__file__).parent / "c-code"
-    files = [str(sources / name) for name in source_files(3)] + [str(sources / "driver.c")]
-    exe = tmp_path / "driver"
-    build = subprocess.run([compiler, "-std=c99", "-g", "-fsanitize=address,undefined", "-fno-omit-frame-pointer",
-                            f"-I{sources}", f"-I{includes}", *files, "-lm", "-o", str(exe)],
-                           capture_output=True, text=True, timeout=300)
-    if build.returncode != 0 and "sanitize" in build.stderr:
-        pytest.skip(f"the compiler has no sanitizers: {build.stderr[-300:]}")
-    assert build.returncode == 0, build.stderr
-    run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120,
-                         env={"ASAN_OPTIONS": "detect_leaks=1", "UBSAN_OPTIONS": "halt_on_error=1"})
-    assert run.returncode == 0 and run.stdout.splitlines()[-1] == "done", run.stdout[-2000:] + run.stderr[-4000:]
-    assert "runtime error" not in run.stderr, run.stderr[-4000:]
+    run_sanitized(fmi3_fmus["Fmi3Types"], source_files(3), ASAN_DRIVER, tmp_path)
 
 
 if __name__ == "__main__":

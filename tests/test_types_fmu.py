@@ -7,14 +7,11 @@ restore and serialization (also under AddressSanitizer); and the variable-table 
 from __future__ import annotations
 
 import ctypes
-import json
 import re
 import math
 import shutil
-import subprocess
 import sys
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -26,7 +23,7 @@ from fmpy.fmi2 import (
 )
 from fmpy.validation import validate_fmu
 
-from conftest import fmu
+from conftest import fmu, run_sanitized, write_table
 from cosim.fmu_build import (
     SOURCE_FILES, TEST_MODELS, BuildError, generate_header, generate_table_source, load_table,
 )
@@ -506,44 +503,14 @@ int main(void) {
 def test_string_memory_is_clean_under_address_sanitizer(tmp_path):
     """The FMU's own sources, compiled with the driver above and -fsanitize=address,undefined: no
     leak, no use after free, no overflow (LeakSanitizer runs at exit)."""
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    if compiler is None:
-        pytest.skip("no C compiler")
-    with zipfile.ZipFile(fmu(IDENTIFIER)) as archive:
-        archive.extractall(tmp_path)
-    sources = tmp_path / "sources"
-    (sources / "driver.c").write_text(ASAN_DRIVER)
-    import fmpy
-
-    includes = Path(fmpy.__file__).parent / "c-code"
-    files = [str(sources / name) for name in SOURCE_FILES] + [str(sources / "driver.c")]
-    exe = tmp_path / "driver"
-    build = subprocess.run([compiler, "-std=c99", "-g", "-fsanitize=address,undefined", "-fno-omit-frame-pointer",
-                            f"-I{sources}", f"-I{includes}", *files, "-lm", "-o", str(exe)],
-                           capture_output=True, text=True, timeout=300)
-    if build.returncode != 0 and "sanitize" in build.stderr:
-        pytest.skip(f"the compiler has no sanitizers: {build.stderr[-300:]}")
-    assert build.returncode == 0, build.stderr
-    run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120,
-                         env={"ASAN_OPTIONS": "detect_leaks=1", "UBSAN_OPTIONS": "halt_on_error=1"})
-    assert run.returncode == 0 and run.stdout.splitlines()[-1] == "done", run.stdout[-2000:] + run.stderr[-4000:]
-    assert "runtime error" not in run.stderr, run.stderr[-4000:]
+    run_sanitized(fmu(IDENTIFIER), SOURCE_FILES, ASAN_DRIVER, tmp_path)
 
 
 # ---- the variable-table syntax -------------------------------------------------------------------------------
 
 
-def _write_table(folder: Path, rows: list[dict]) -> Path:
-    folder.mkdir(parents=True, exist_ok=True)
-    text = ['[model]\nidentifier = "T"\ndescription = "t"\n']
-    for row in rows:
-        text.append("[[variable]]\n" + "".join(f"{key} = {json.dumps(value)}\n" for key, value in row.items()))
-    (folder / "variables.toml").write_text("\n".join(text))
-    return folder
-
-
 def test_the_table_accepts_every_type(tmp_path):
-    table = load_table(_write_table(tmp_path / "t", [
+    table = load_table(write_table(tmp_path / "t", [
         {"name": "s", "type": "String", "causality": "parameter", "start": 'say "hi"?\u00e9', "description": "d"},
         {"name": "e", "type": "Enumeration", "items": ["a", "b"], "causality": "input", "start": "b",
          "description": "d"},
@@ -582,14 +549,14 @@ def test_the_table_refuses_what_fmi_or_the_framework_cannot_carry(tmp_path, row,
         base.pop("start")
     merged = {key: value for key, value in {**base, **row}.items() if value is not None}
     with pytest.raises(BuildError, match=re.escape(message)):
-        load_table(_write_table(tmp_path / "t", [merged]))
+        load_table(write_table(tmp_path / "t", [merged]))
 
 
 def test_an_enumeration_type_given_twice_must_agree(tmp_path):
     rows = [{"name": n, "type": "Enumeration", "declared_type": "C", "items": items, "causality": "input",
              "start": 1, "description": "d"} for n, items in (("a", ["x", "y"]), ("b", ["x", "z"]))]
     with pytest.raises(BuildError, match="type 'C' has other items elsewhere"):
-        load_table(_write_table(tmp_path / "t", rows))
+        load_table(write_table(tmp_path / "t", rows))
 
 
 if __name__ == "__main__":

@@ -72,18 +72,11 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (!c) return NULL;
     c->logger = functions->logger;
     c->env = functions->componentEnvironment;
-    if (fw_instance_init(&c->m, "fmi2Instantiate", instanceName, log_message, loggingOn) >= FW_ERROR) {
-        free(c); /* fw_instance_init released what it had */
-        return NULL;
-    }
-    return c;
+    /* on failure fw_instance_init has freed c */
+    return fw_instance_init(&c->m, "fmi2Instantiate", instanceName, log_message, loggingOn) < FW_ERROR ? c : NULL;
 }
 
-void fmi2FreeInstance(fmi2Component c) {
-    if (!c) return;
-    fw_instance_release(INSTANCE(c));
-    free(c);
-}
+void fmi2FreeInstance(fmi2Component c) { fw_instance_free(INSTANCE(c)); }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {

@@ -158,18 +158,11 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     c->log = logMessage;
     c->env = instanceEnvironment;
     c->early_return_allowed = earlyReturnAllowed;
-    if (fw_instance_init(&c->m, function, instanceName, log_message, loggingOn) >= FW_ERROR) {
-        free(c); /* fw_instance_init released what it had */
-        return NULL;
-    }
-    return c;
+    /* on failure fw_instance_init has freed c */
+    return fw_instance_init(&c->m, function, instanceName, log_message, loggingOn) < FW_ERROR ? c : NULL;
 }
 
-void fmi3FreeInstance(fmi3Instance instance) {
-    if (!instance) return;
-    fw_instance_release(INSTANCE(instance));
-    free(instance);
-}
+void fmi3FreeInstance(fmi3Instance instance) { fw_instance_free(INSTANCE(instance)); }
 
 /* FMI 2.0's fmi2SetupExperiment and fmi2EnterInitializationMode in one: the model's
  * FW_CALL_SETUP_EXPERIMENT, then FW_CALL_ENTER_INITIALIZATION, both as this function. The tolerance

@@ -24,12 +24,13 @@
 /* FW_OK when the instance's state is one of `allowed` (FW_ST masks), else log and FW_ERROR. */
 FwStatus fw_check_state(ModelInstance *m, const char *function, unsigned int allowed);
 
-/* Fill a zeroed instance: name, logger, start values, state instantiated; then FW_CALL_INSTANTIATE.
- * On failure, release it. */
+/* Fill the instance m, the first member of the FMI layer's own instance, which the layer allocated
+ * zeroed (malloc family) and gave its callbacks: name, logger, start values, state instantiated; then
+ * FW_CALL_INSTANTIATE. On failure it frees the layer's instance (fw_instance_free). */
 FwStatus fw_instance_init(ModelInstance *m, const char *function, const char *instance_name,
                           FwLogMessage log_message, int logging_on);
-/* Free what the instance owns (not the instance itself). */
-void fw_instance_release(ModelInstance *m);
+/* Free what the instance owns and the FMI layer's instance whose first member it is; NULL: nothing. */
+void fw_instance_free(ModelInstance *m);
 
 FwStatus fw_setup_experiment(ModelInstance *m, const char *function, double start_time, int stop_time_defined,
                              double stop_time);
@@ -89,12 +90,33 @@ FwStatus fw_integrate(ModelInstance *m, double t0, double h, double t1, double *
 /* The framework's tolerance on times [s] near t: communication points, the model's end time. */
 double fw_time_tolerance(double t);
 
-/* ---- shared by the framework's own files (fmu_framework.c, fmu_memory.c, fmu_state.c) ---------- */
+/* ---- shared by the framework's own files (fmu_framework.c, fmu_access.c, fmu_memory.c, fmu_state.c) */
 
 extern const VariableInfo fw_variables[N_VARIABLES]; /* generated: model_table.c */
 
+/* A variable's ModelVariables member in `v`. */
+static inline void *fw_field(ModelVariables *v, const VariableInfo *info) { return (char *)v + info->offset; }
+
+/* The types whose member is an int: Integer, Boolean, Enumeration. */
+static inline int fw_int_backed(VariableType type) {
+    return type == TYPE_INTEGER || type == TYPE_BOOLEAN || type == TYPE_ENUMERATION;
+}
+
 /* The size of one element of a variable's ModelVariables member (fmu_framework.h, VariableType). */
 size_t fw_member_size(VariableType type);
+
+/* For get and set, from the instance (fmu_framework.c): fw_announce tells model_on_call of a call
+ * (FW_CALL_GET, FW_CALL_SET with the variable) and returns the status the call goes on with (a failure
+ * of the model puts the instance into the error or fatal state; FW_OK for a model without the hook);
+ * fw_prepare_outputs brings the outputs up to date for a get. */
+FwStatus fw_announce(ModelInstance *m, FwCall call, const char *function, const VariableInfo *variable);
+FwStatus fw_prepare_outputs(ModelInstance *m);
+
+/* The checks of a value (fmu_access.c), also at the end of initialization: element k of a numeric
+ * member as a number; FW_OK when `value` is finite and within the variable's min, max and positive,
+ * else logged naming the variable and FW_ERROR. */
+double fw_number_at(const void *field, VariableType type, size_t k);
+FwStatus fw_check_limits(ModelInstance *m, const VariableInfo *info, double value);
 
 /* String and Binary variables ("owned": their bytes are the framework's; fmu_memory.c). */
 int fw_owned(const VariableInfo *info);

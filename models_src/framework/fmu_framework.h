@@ -4,12 +4,15 @@
  *   - variables.toml  : the variable table; `cosim build` turns it into model_variables.h
  *                       (the ModelVariables struct, value references, start values, limits),
  *                       model_table.c and modelDescription.xml, so they can never disagree;
- *   - model.c         : the equations, through the seven hooks declared at the end of this file.
+ *   - model.c         : the equations, through the six hooks declared at the end of this file, and
+ *                       the optional seventh, model_on_call, when variables.toml says
+ *                       `[model] on_call = true`.
  *
  * The framework owns everything else, in layers:
- *   - fmu_framework.c : the instance, independent of the FMI version: its state machine, get/set by
- *                       value reference with checks (every type, arrays), logging (declared for the FMI
- *                       layers in fmu_core.h);
+ *   - fmu_framework.c : the instance, independent of the FMI version: its start values, its state
+ *                       machine with the hooks in their order, logging (declared for the FMI layers in
+ *                       fmu_core.h);
+ *   - fmu_access.c    : get and set by value reference with checks (every type, arrays);
  *   - fmu_memory.c    : the memory of String and Binary variables;
  *   - fmu_state.c     : FMU state save/restore/serialization;
  *   - fmu_solver.c    : the fixed-substep integrator (explicit RK4 or L-stable SDIRK3) whose substep is
@@ -160,7 +163,7 @@ void fw_set_binary(ModelInstance *m, FwBinary *field, const unsigned char *data,
  * substep. */
 void fw_terminate_at(ModelInstance *m, double t_end, const char *reason);
 
-/* ---- hooks each model.c implements ------------------------------------------------------------ */
+/* ---- hooks each model.c implements (model_on_call only when it asks for it) ------------------- */
 
 /* Check parameter values beyond the table's min/max/positive; log and return FW_ERROR naming the
  * variable and value when one is invalid. Called at the end of initialization and whenever a tunable
@@ -185,6 +188,12 @@ void model_after_substep(ModelInstance *m, double t);
 /* Outputs from the current states, inputs and parameters. */
 void model_update_outputs(ModelInstance *m, double t);
 
+/* ---- the optional hook: model_on_call ----------------------------------------------------------
+ * Only a model whose variables.toml says `[model] on_call = true` defines it (the build refuses a
+ * definition without that line, and the line without a definition); the generated model_variables.h
+ * then has MODEL_ON_CALL 1 and the framework calls it before each FMI call below. Without it
+ * (MODEL_ON_CALL 0, the default) every call goes on as if the hook had returned FW_OK. */
+
 /* The FMI calls the framework announces to model_on_call before it carries them out. */
 typedef enum {
     FW_CALL_INSTANTIATE,          /* the instance exists, with its name and start values */
@@ -202,7 +211,7 @@ typedef enum {
  * least a warning. FW_DISCARD, for FW_CALL_DO_STEP: the step is not taken and the call returns discard
  * (elsewhere as FW_WARNING). FW_ERROR or FW_FATAL: the call fails with that status and the instance
  * enters the error or fatal state (an instantiation returns no instance); log why first, a failure
- * left unexplained gets a generic message. Models without such needs return FW_OK. */
+ * left unexplained gets a generic message. */
 FwStatus model_on_call(ModelInstance *m, FwCall call, const char *function, const VariableInfo *variable);
 
 #endif

@@ -5,8 +5,6 @@
 
 #include "fmu_core.h"
 
-static void *field_at(ModelVariables *v, const VariableInfo *info) { return (char *)v + info->offset; }
-
 void fw_out_of_memory(ModelInstance *m, const char *what) {
     fw_log(m, FW_FATAL, "out of memory (%s)", what);
     m->state = MODEL_FATAL;
@@ -27,7 +25,7 @@ const unsigned char *fw_owned_bytes(const ModelVariables *v, const VariableInfo 
 }
 
 int fw_owned_assign(ModelVariables *v, const VariableInfo *info, const unsigned char *data, size_t size) {
-    void *field = field_at(v, info);
+    void *field = fw_field(v, info);
     unsigned char *copy = (unsigned char *)malloc(size + 1);
     if (copy) {
         if (size) memcpy(copy, data, size);
@@ -45,7 +43,7 @@ void fw_free_owned(ModelVariables *v) {
     for (k = 0; k < N_VARIABLES; k++) {
         if (fw_owned(&fw_variables[k])) {
             free((void *)fw_owned_bytes(v, &fw_variables[k], &size));
-            memset(field_at(v, &fw_variables[k]), 0, fw_member_size(fw_variables[k].type));
+            memset(fw_field(v, &fw_variables[k]), 0, fw_member_size(fw_variables[k].type));
         }
     }
 }
@@ -53,7 +51,7 @@ void fw_free_owned(ModelVariables *v) {
 void fw_forget_owned(ModelVariables *v) {
     size_t k;
     for (k = 0; k < N_VARIABLES; k++)
-        if (fw_owned(&fw_variables[k])) memset(field_at(v, &fw_variables[k]), 0, fw_member_size(fw_variables[k].type));
+        if (fw_owned(&fw_variables[k])) memset(fw_field(v, &fw_variables[k]), 0, fw_member_size(fw_variables[k].type));
 }
 
 int fw_copy_owned(ModelVariables *to, const ModelVariables *from) {
@@ -64,7 +62,7 @@ int fw_copy_owned(ModelVariables *to, const ModelVariables *from) {
         if (fw_owned(info)) {
             const unsigned char *data = fw_owned_bytes(from, info, &size);
             if (ok) ok = fw_owned_assign(to, info, data, size);
-            else memset(field_at(to, info), 0, fw_member_size(info->type));
+            else memset(fw_field(to, info), 0, fw_member_size(info->type));
         }
     }
     return ok;

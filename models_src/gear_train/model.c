@@ -194,11 +194,3 @@ void model_update_outputs(ModelInstance *m, double t) {
     v->stop_force = e.F_stop;
     v->screw_torque = e.tau_screw;
 }
-
-FwStatus model_on_call(ModelInstance *m, FwCall call, const char *function, const VariableInfo *variable) {
-    (void)m; /* no call of the FMI is the model's concern */
-    (void)call;
-    (void)function;
-    (void)variable;
-    return FW_OK;
-}

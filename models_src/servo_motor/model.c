@@ -30,11 +30,3 @@ void model_update_outputs(ModelInstance *m, double t) {
     v->u_applied = applied_voltage(v);
     v->tau = v->k_t * v->i;
 }
-
-FwStatus model_on_call(ModelInstance *m, FwCall call, const char *function, const VariableInfo *variable) {
-    (void)m; /* no call of the FMI is the model's concern */
-    (void)call;
-    (void)function;
-    (void)variable;
-    return FW_OK;
-}

@@ -29,11 +29,3 @@ void model_update_outputs(ModelInstance *m, double t) {
     (void)m; /* the outputs x and v are the states themselves */
     (void)t;
 }
-
-FwStatus model_on_call(ModelInstance *m, FwCall call, const char *function, const VariableInfo *variable) {
-    (void)m; /* no call of the FMI is the model's concern */
-    (void)call;
-    (void)function;
-    (void)variable;
-    return FW_OK;
-}

@@ -29,11 +29,3 @@ void model_update_outputs(ModelInstance *m, double t) {
     v->contact_stiffness = contact ? v->stiffness_scale * v->k : 0.0;
     v->f = contact ? v->contact_stiffness * (v->x - v->surface) : 0.0;
 }
-
-FwStatus model_on_call(ModelInstance *m, FwCall call, const char *function, const VariableInfo *variable) {
-    (void)m; /* no call of the FMI is the model's concern */
-    (void)call;
-    (void)function;
-    (void)variable;
-    return FW_OK;
-}

@@ -64,14 +64,21 @@ def _parse_assignment(text: str):
     return key, value
 
 
+def _overrides(args, command: str) -> dict | None:
+    """The --set assignments of a command; None (said on stderr) when one is malformed."""
+    try:
+        return dict(_parse_assignment(item) for item in args.set or [])
+    except ValueError as exc:
+        print(f"cosim {command}: {exc}", file=sys.stderr)
+        return None
+
+
 def _cmd_run(args) -> int:
     from .checks import ScenarioError
     from .runner import RunFailed, run
 
-    try:
-        overrides = dict(_parse_assignment(item) for item in args.set or [])
-    except ValueError as exc:
-        print(f"cosim run: {exc}", file=sys.stderr)
+    overrides = _overrides(args, "run")
+    if overrides is None:
         return 2
     try:
         result = run(args.scenario, overrides, output=args.output, plot=args.plot, fmt="csv" if args.csv else None)
@@ -119,10 +126,8 @@ def _cmd_export_ssp(args) -> int:
     from .ssp import export_ssp
     from .structure import load
 
-    try:
-        overrides = dict(_parse_assignment(item) for item in args.set or [])
-    except ValueError as exc:
-        print(f"cosim export-ssp: {exc}", file=sys.stderr)
+    overrides = _overrides(args, "export-ssp")
+    if overrides is None:
         return 2
     try:
         structure = load(args.scenario, overrides)

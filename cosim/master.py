@@ -290,7 +290,10 @@ class Execution:
             self._record_row(n)
         except EndRequested as end:
             self.ended = end
-            self._record_end(end)
+            try:
+                self._record_end(end)
+            except ComponentError as exc:  # the FMUs no longer answer: the rows so far stand
+                raise SimulationFailed(exc, self.rows_written) from exc
         except ComponentError as exc:
             if exc.status != "a non-finite output" and not math.isfinite(np.dot(self.outputs, self._zero_probe)):
                 exc = self._non_finite(exc.time, f"; {exc.component} then failed: {exc.status}")  # its source's fault
@@ -509,14 +512,16 @@ class Execution:
         self.rows_written = k // self.settings.decimation + 1
 
     def _record_end(self, end: EndRequested) -> None:
-        """The row of an end request: the values as the components left them, stamped at the requesting
-        FMU's last successful time (it replaces the last row when that is the same time)."""
-        self._stage_values(-1)
+        """The row of an end request, stamped at the requesting FMU's last successful time: the values
+        as the components left it (those that had stepped already show their step's end); none when
+        the last recorded row has that time."""
         s = self.settings
         last = s.start + (self.rows_written - 1) * s.decimation * s.step  # the last recorded row's time [s]
-        row = self.rows_written - (1 if self.rows_written and last >= end.time - 1e-9 * s.step else 0)
-        np.copyto(self._record_rows[row], self._stage)
-        self.rows_written = row + 1
+        if self.rows_written and last >= end.time - 1e-9 * s.step:
+            return  # the row at that time is recorded already (components that stepped on are past it)
+        self._stage_values(-1)
+        np.copyto(self._record_rows[self.rows_written], self._stage)
+        self.rows_written += 1
 
     def times(self) -> np.ndarray:
         """Time stamps of the recorded rows: t0 + row * decimation * H (from integers), rounded to
@@ -537,4 +542,6 @@ class Execution:
             except Exception as exc:  # close everything
                 problems.append(f"{comp.name}: closing failed: {exc}")
             problems += getattr(comp, "problems", [])
+            if hasattr(comp, "problems"):
+                comp.problems.clear()  # a cached instance's next run starts without them
         return problems

@@ -99,13 +99,13 @@ class Result:
 
 
 # a recorded variable's column type by its kind (cosim.descriptions.KINDS); Reals stay float64
-COLUMN_DTYPES = {"integer": "int64", "enumeration": "int64", "boolean": "bool"}
+COLUMN_DTYPES = {"integer": "int64", "unsigned": "uint64", "enumeration": "int64", "boolean": "bool"}
 
 
 def make_frame(times, values, columns, units: dict[str, str], kinds: dict[str, str] | None = None,
                strings=None) -> pd.DataFrame:
     """The frame of recorded rows (float64, as the master holds them) with each column of its
-    variable's type: Integer and Enumeration int64, Boolean bool, String str (Binary bytes) decoded
+    variable's type: Integer and Enumeration int64 (FMI 3.0 UInt* uint64), Boolean bool, String str (Binary bytes) decoded
     from the execution's StringTable `strings`."""
     frame = pd.DataFrame(values, index=pd.Index(times, name="time"), columns=columns)
     for column, kind in (kinds or {}).items():

@@ -84,14 +84,20 @@ def run(scenario: str | Path | dict | Scenario | SystemStructure, overrides: dic
     folder = Path(output) if output is not None else (structure.output.folder or Path("results") / structure.name)
     status, error, rows, wall, fired, end = "ok", None, 0, 0.0, [], None
     units, teardown = structure.units, []
-    kinds = {ref: structure.variable(ref).kind for ref in structure.recorded}
+    kinds = {ref: "unsigned" if structure.variable(ref).type.startswith("UInt") else structure.variable(ref).kind
+             for ref in structure.recorded}
     try:
         components = instantiate(structure, cache)
     except ComponentError as exc:  # nothing ran: an empty frame, the failure on the record
         status, error = "failed", str(exc)
         frame = make_frame(np.zeros(0), np.zeros((0, len(structure.recorded))), structure.recorded, units, kinds)
     else:
-        execution = Execution(structure, components)
+        try:
+            execution = Execution(structure, components)
+        except BaseException:  # a bug binding them: the instances are freed all the same
+            for comp in components.values():
+                comp.close()
+            raise
         started = _time.perf_counter()
         try:
             try:

@@ -200,7 +200,7 @@ class _Transfer:
                 self.picked = np.zeros(len(positions), dtype=self.numbers.dtype)
             self._keep: dict[int, bytes] = {}  # Binary values handed to the FMU stay alive here
             for spec in slave.variables.values():  # start values: the array elements the master does not set keep theirs
-                if spec.value_reference in offsets and spec.start is not None:
+                if spec.value_reference in offsets and spec.start is not None and slave.same_family(spec, vtype):
                     self._store(offsets[spec.value_reference] + spec.element, slave._c_value(spec, spec.start))
         args = (slave.instance, self.vrs, self.n_vr)
         if vtype == "Binary":
@@ -306,6 +306,11 @@ class FMUSlave(Component):
     def array_size(self, spec: VariableSpec) -> int:
         return 1
 
+    def same_family(self, spec: VariableSpec, vtype: str) -> bool:
+        """Whether `spec` lives in the value-reference space of type `vtype`: FMI 2.0 numbers Reals,
+        Integers (with Enumerations), Booleans and Strings separately (OpenModelica from 0 each)."""
+        return self.TYPES[spec.type][0] == self.TYPES[vtype][0]
+
     # -- set-up (not in the hot loop) --
 
     def bind(self, inputs, outputs, output_buffer, recorded, record_buffer):
@@ -348,7 +353,7 @@ class FMUSlave(Component):
 
     def _failed(self, status: int, what: str, time: float):
         """Raise the ComponentError of a call that returned fmi2Discard, fmi2Error or fmi2Fatal."""
-        if status >= 4:
+        if status == 4:
             self.state = "fatal"
         elif status == 3:
             self.state = "error"
@@ -370,14 +375,16 @@ class FMUSlave(Component):
         if stored is None:
             stored = ((ctype * size)(), (ctypes.c_size_t * size)(), {})  # values, Binary sizes, Binary bytes
             for other in self.variables.values():
-                if size > 1 and other.value_reference == spec.value_reference and other.start is not None:
+                if (size > 1 and other.value_reference == spec.value_reference and other.start is not None
+                        and self.same_family(other, spec.type)):
                     self._store_value(stored, other, other.start)
             if size > 1:
                 self._array_values[spec.value_reference] = stored
         self._store_value(stored, spec, value)
         values, sizes, _ = stored
         for transfer, _, _ in getattr(self, "_input_sets", ()):  # an array's elements the master does not set
-            if size > 1 and spec.value_reference in transfer.offsets and not transfer.in_place:
+            if (size > 1 and spec.value_reference in transfer.offsets and not transfer.in_place
+                    and self.same_family(spec, transfer.type)):
                 transfer._store(transfer.offsets[spec.value_reference] + spec.element, self._c_value(spec, value))
         args = [self.instance, (ctypes.c_uint * 1)(spec.value_reference), 1]
         if spec.type == "Binary":
@@ -417,6 +424,7 @@ class FMUSlave(Component):
         early = {n: v for n, v in start_values.items() if self.variables[n].causality != "input"}
         for name, value in early.items():  # before fmi2SetupExperiment, as the standard's example does
             self._set_any(name, value, start_time)
+        self.state = "initializing"  # from here a Reset is needed before the next initialization
         self._setup_experiment(start_time, stop_time)
         self._enter_initialization(start_time, stop_time)
         for name, value in start_values.items():
@@ -518,7 +526,7 @@ class FMUSlave(Component):
     _state_word = "FMUstate"  # fmi2GetFMUstate; FMI 3.0: fmi3GetFMUState
 
     def _free_saved_state(self) -> None:
-        if self._saved is not None and self.state not in ("fatal", "freed"):
+        if self._saved is not None and self.state not in ("fatal", "error", "freed"):  # FreeInstance frees it then
             self.function(f"{self._prefix}Free{self._state_word}")(self.instance, ctypes.byref(self._saved))
         self._saved = None
 
@@ -528,9 +536,9 @@ class FMUSlave(Component):
         if self.state == "fatal":
             raise ComponentError(self.name, self._now, "fatal", "an FMU instance that returned fatal cannot be reused")
         self._free_saved_state()
-        if self.state == "initialized":
+        if self.state == "initialized":  # not in initialization mode: there only Reset and FreeInstance
             self._teardown_call("Terminate")
-        if self.state in ("initialized", "error", "terminated"):
+        if self.state in ("initialized", "initializing", "error", "terminated"):
             self._teardown_call("Reset")
             self.state = "instantiated"
         self.log_lines.clear()
@@ -594,6 +602,9 @@ class FMI3Slave(FMUSlave):
         if spec.array is None:
             return 1
         return sum(1 for v in self.variables.values() if v.value_reference == spec.value_reference)
+
+    def same_family(self, spec: VariableSpec, vtype: str) -> bool:
+        return True  # FMI 3.0: a value reference names one variable whatever its type
 
     def _setup_experiment(self, start_time, stop_time):
         pass  # FMI 3.0 passes the experiment to fmi3EnterInitializationMode

@@ -10,9 +10,7 @@ an ``ssd:ParameterBinding``. SSP has no macro step or master algorithm: they go 
 type ``org.cosim.simulation`` on the default experiment, and the step also into OSP's
 ``com.opensimulationplatform`` annotation, which libcosim reads. Python blocks, the reference profile
 and events have no SSP form: exporting a scenario with them is refused.
-
-The XML prefixes ``ssd``, ``ssc``, ``ssv`` and ``osp`` are written as the standard's examples spell
-them because libcosim and Ecos match the prefixed names literally, not by namespace.
+The prefixes ``ssd``, ``ssc``, ``ssv``, ``osp`` are the standard's: libcosim and Ecos match them literally.
 """
 
 from __future__ import annotations
@@ -62,9 +60,8 @@ def _ssp_type(type_name: str) -> str | None:
 
 
 def export_ssp(structure, path: str | Path) -> Path:
-    """Write `structure` (a cosim.structure.SystemStructure of FMUs) as an SSP archive at `path`.
-    Raises ScenarioError when the structure holds what SSP cannot express (Python blocks, the
-    reference profile, events)."""
+    """Write `structure` (a SystemStructure of FMUs) as an SSP archive at `path`; ScenarioError for
+    what SSP cannot express (blocks, the reference profile, events, connections with no connector)."""
     _refuse_inexpressible(structure)
     from lxml import etree
 
@@ -123,9 +120,15 @@ def _refuse_inexpressible(structure) -> None:
             for c in blocks))
     if structure.events:
         problems.append(f"events are not SSP elements: the scenario has {len(structure.events)}")
+    unwritable = [str(c) for c in structure.connections if not blocks and not (
+        _connector(structure.variable(f"{c.source}.{c.source_var}")) and
+        _connector(structure.variable(f"{c.target}.{c.target_var}")))]
+    if unwritable:
+        problems.append(f"connections of variables with no SSP connector ({', '.join(CONNECTOR_TYPES)} scalars "
+                        f"have one): {', '.join(unwritable)}")
     if problems:
-        key = "events[0]" if not blocks else "reference" if blocks[0].profile is not None else \
-            f"components.{blocks[0].name}"
+        key = "events[0]" if structure.events and not blocks else "connections" if not blocks else \
+            "reference" if blocks[0].profile is not None else f"components.{blocks[0].name}"
         raise structure.scenario.checker().error(
             key, "cannot be expressed in SSP, which describes FMUs, their connections and start values only: "
             + "; ".join(problems) + ". Export the FMUs alone and reference the .ssp from a scenario (ssp = "
@@ -156,11 +159,16 @@ def _file_name(name: str) -> str:
     return re.sub(r"[^\w.-]", "_", name) or "component"
 
 
+def _connector(var) -> bool:
+    """A variable written as an SSP connector: a scalar of a type libcosim reads (no enumeration,
+    binary or FMI 3.0 array element)."""
+    return _ssp_type(var.type) in CONNECTOR_TYPES and var.array is None
+
+
 def _write_connectors(element, comp, units: dict) -> None:
     from lxml import etree
 
-    variables = [v for v in comp.variables.values() if v.causality in ("input", "output")
-                 and _ssp_type(v.type) in CONNECTOR_TYPES and getattr(v, "array", None) is None]  # FMI 3.0 arrays: no
+    variables = [v for v in comp.variables.values() if v.causality in ("input", "output") and _connector(v)]
     if not variables:
         return
     unit_definitions = {u.name: u for u in (getattr(comp.model.fmi, "unitDefinitions", None) or [])}
@@ -260,11 +268,9 @@ def _parameter_set(name: str, comp) -> bytes:
 
 
 def read_ssp(path: str | Path) -> dict:
-    """The scenario data of an SSP archive: `components` (each `fmu` a path into a persistent cache
-    folder of the archive's FMUs, keyed by the archive's hash, and `parameters` from its parameter
-    bindings), `connections` ('a.out -> b.in'), `simulation` (start, stop, and step, algorithm,
-    extrapolation where the archive has them) and `title`. Raises ScenarioError naming the file and
-    the element for an archive cosim cannot read."""
+    """The scenario data of an SSP archive (`components` with `fmu` paths into the archive's cache
+    folder and `parameters`, `connections`, `simulation`, `title`); ScenarioError names the file
+    and element of an archive cosim cannot read."""
     return _Reader(Path(path)).data()
 
 

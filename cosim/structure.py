@@ -54,6 +54,13 @@ def connection_problem(left: str, src: VariableSpec, right: str, dst: VariableSp
     if src.kind != dst.kind:
         return (f"type mismatch: {left} is {src.type}, {right} is {dst.type}; a connection joins variables of one "
                 "kind (Real, integer, Boolean, String, Enumeration)")
+    if src.kind == "integer" and src.type != dst.type:
+        from .checks import INTEGER_BOUNDS
+
+        (low, high), (target_low, target_high) = INTEGER_BOUNDS[src.type], INTEGER_BOUNDS[dst.type]
+        if low < target_low or high > target_high:
+            return (f"{left} is an {src.type}, {right} an {dst.type}: a value of the first may not fit the second "
+                    "(an integer connection may widen, not narrow)")
     if src.kind == "enumeration" and src.declared_type != dst.declared_type:
         return f"type mismatch: {left} is the enumeration {src.declared_type}, {right} is {dst.declared_type}"
     if src.kind == "real" and src.unit and dst.unit and not same_dimension(src.unit, dst.unit, unit_definitions):
@@ -77,7 +84,8 @@ def load(source: str | Path | dict | Scenario, overrides: dict | None = None) ->
 def fmu_scenario(path: str | Path) -> Scenario:
     """One FMU as a scenario of its own (``cosim run model.fmu``, as ``fmpy simulate`` does): the
     component named by its model identifier, on its DefaultExperiment; where that gives no stop
-    time 1 s, and no step size 1/500 of the run (fmpy's defaults). Its inputs keep their start values."""
+    time 1 s, and no step size 1/500 of the run (fmpy's defaults); a step that does not divide the
+    run is shortened to the nearest one that does. Its inputs keep their start values."""
     from .checks import ScenarioError
 
     path = Path(path).resolve()
@@ -87,10 +95,11 @@ def fmu_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(path, "fmu", f"cannot load FMU: {exc}") from None
     data = {"title": path.stem, "components": {model.name: {"fmu": str(path)}}, "simulation": {}}
     experiment = model.default_experiment
-    if experiment.stop is None:
-        data["simulation"]["stop"] = (experiment.start or 0.0) + 1.0
-    if experiment.step is None:
-        data["simulation"]["step"] = ((experiment.stop or data["simulation"]["stop"]) - (experiment.start or 0.0)) / 500
+    start = experiment.start or 0.0
+    stop = experiment.stop if experiment.stop is not None and experiment.stop > start else start + 1.0
+    step = experiment.step if experiment.step is not None and experiment.step > 0 else (stop - start) / 500
+    steps = math.ceil((stop - start) / step - 1e-9)  # a step that does not divide the run is shortened to
+    data["simulation"] = {"start": start, "stop": stop, "step": (stop - start) / steps}  # one that does
     text = "\n".join([f'title = "{path.stem}"', "", "[simulation]",
                       *[f"{key} = {value!r}" for key, value in data["simulation"].items()], "",
                       f"[components.{model.name}]", f'fmu = "{path}"', ""])
@@ -190,6 +199,13 @@ class _Loader:
             raise check.error("simulation.extrapolation", f"expected 0 (hold), 1 (linear) or 2 (quadratic), got "
                               f"{extrapolation!r}")
         feedthrough = check.choice(sim.get("feedthrough", "evaluate"), FEEDTHROUGH, "simulation.feedthrough")
+        self.extrapolation = int(extrapolation)
+        if feedthrough == "evaluate":
+            for comp in components.values():
+                if comp.kind == "fmu" and comp.model.fmi_version == "3.0" and any(comp.feedthrough.values()):
+                    self.warn(f"{comp.name} (FMI 3.0) feeds inputs through to outputs: cosim reads them after "
+                              "setting the inputs in Step Mode, which FMI 3.0 does not promise to answer; an FMU "
+                              "that refuses it needs [simulation] feedthrough = \"delayed\"")
         return Settings(start=float(start), stop=float(stop), step=float(step), algorithm=algorithm,
                         extrapolation=int(extrapolation), feedthrough=feedthrough), int(n_steps)
 
@@ -474,6 +490,8 @@ class _Loader:
                 why.append(f"{comp.name} steps at a multiple of the macro step")
         if delay:
             why.append("a located event has no delay")
+        if self.extrapolation:
+            why.append("the steps taken again hold their inputs: no extrapolation")
         if why:
             raise self.check.error(f"{key}.locate", "cannot locate the condition inside a macro step: "
                                    + "; ".join(why) + " (without 'locate' it is applied at the boundary where "
@@ -494,7 +512,9 @@ class _Loader:
                       if s.kind != "clock"]
         recorded: list[str] = []
         for k, pattern in enumerate(patterns):
-            matches = fnmatch.filter(everything, pattern) if isinstance(pattern, str) else []
+            # an exact name first: an FMI 3.0 array element's brackets are no character class
+            matches = ([pattern] if pattern in everything else fnmatch.filter(everything, pattern)) \
+                if isinstance(pattern, str) else []
             if not matches:
                 raise check.error(f"record.variables[{k}]", f"{pattern!r} matches no variable"
                                   f"{nearest(str(pattern), everything)}",

@@ -26,7 +26,7 @@ def validate(path: str | Path) -> list[str]:
     if not path.is_file():
         return [f"{path}: no such file"]
     try:
-        model = read_fmu(path)  # exactly what a scenario's component accepts
+        read_fmu(path)  # exactly what a scenario's component accepts
     except DescriptionError as exc:
         return [str(exc)]
     try:
@@ -35,12 +35,11 @@ def validate(path: str | Path) -> list[str]:
         problems = [f"fmpy's validation failed: {exc}"]
     if problems:
         return problems
-    start = model.default_experiment.start or 0.0
-    step = model.default_experiment.step or 1e-3
-    steps = max(1, min(100, round(SHORT_RUN / step)))
+    scenario = fmu_scenario(path)  # the settings `cosim run model.fmu` takes, only a shorter run
+    start, step = scenario.data["simulation"]["start"], scenario.data["simulation"]["step"]
+    steps = max(1, min(100, round(SHORT_RUN / step), round((scenario.data["simulation"]["stop"] - start) / step)))
     try:
-        result = run(fmu_scenario(path), {"simulation.start": start, "simulation.step": step,
-                                         "simulation.stop": start + steps * step}, write_files=False)
+        result = run(scenario, {"simulation.stop": start + steps * step}, write_files=False)
     except RunFailed as exc:
         return [f"a {steps * step:g} s co-simulation failed: {exc}"]
     except ScenarioError as exc:

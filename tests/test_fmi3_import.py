@@ -44,7 +44,8 @@ def test_every_fmi3_scalar_type_and_array_element_is_recorded_with_its_dtype(fmi
                 "boolean": True, "string": "text", "binary": bytes.fromhex("00ff10"), "enum": 2}
     for name, value in expected.items():
         assert last[f"t.{name}_out"] == value, name
-    assert frame.dtypes["t.float32_out"] == np.float64 and frame.dtypes["t.uint32_out"] == np.int64
+    assert frame.dtypes["t.float32_out"] == np.float64 and frame.dtypes["t.int32_out"] == np.int64
+    assert frame.dtypes["t.uint32_out"] == np.uint64 and frame.dtypes["t.uint64_out"] == np.uint64
     assert frame.dtypes["t.boolean_out"] == np.bool_ and frame.dtypes["t.int8_out"] == np.int64
     # arrays are their elements: vector_out = 2 vector_in (start [1, 2, 3], element 2 set to 5)
     assert [last[f"t.vector_out[{i}]"] for i in (1, 2, 3)] == [2.0, 10.0, 6.0]
@@ -109,3 +110,20 @@ def test_cosim_run_and_validate_take_an_fmi3_fmu(fmi3, tmp_path):
     assert validate(fmi3["Fmi3Types"]) == []
     result = cosim.run(fmi3["Fmi3Types"], {"Fmi3Types.string_in": "alone"}, output=tmp_path)
     assert result.ok and result.frame["Fmi3Types.string_out"].iloc[-1] == "alone"
+
+
+def test_an_integer_connection_may_widen_but_not_narrow(fmi3):
+    two = f'[components.b]\nfmu = "{fmi3["Fmi3Types"]}"\n'
+    with pytest.raises(ScenarioError, match="may not fit"):
+        cosim.load('connections = ["a.int32_out -> b.int8_in"]\n' + _scenario(fmi3["Fmi3Types"], name="a") + two)
+    with pytest.raises(ScenarioError, match="may not fit"):
+        cosim.load('connections = ["a.int8_out -> b.uint8_in"]\n' + _scenario(fmi3["Fmi3Types"], name="a") + two)
+    text = 'connections = ["a.int8_out -> b.int64_in"]\n' + _scenario(fmi3["Fmi3Types"], "parameters = { int8_in = -5 }",
+                                                                     name="a") + two
+    assert cosim.run(text, write_files=False).frame["b.int64_out"].iloc[-1] == -5
+
+
+def test_an_array_element_is_recorded_by_its_exact_name(fmi3):
+    frame = cosim.run(_scenario(fmi3["Fmi3Types"], '[record]\nvariables = ["t.vector_out[2]", "t.matrix_out[1,*"]'),
+                      write_files=False).frame
+    assert list(frame.columns) == ["t.vector_out[2]", "t.matrix_out[1,1]", "t.matrix_out[1,2]"]

@@ -408,3 +408,49 @@ def test_locate_is_refused_where_a_component_cannot_be_rolled_back(tmp_path):
     with pytest.raises(ScenarioError, match="canGetAndSetFMUstate"):
         cosim.load(_oscillator(True).replace(fmu("SpringDamper"), str(no_state)))
     assert cosim.load(_oscillator(False).replace(fmu("SpringDamper"), str(no_state)))  # at the boundary it runs
+
+
+def test_value_references_are_unique_per_type_only_in_fmi2(tmp_path):
+    """FMI 2.0 numbers each type's value references on its own (OpenModelica from 0 for each): a Real
+    sharing an Integer's value reference must not lend it its start value."""
+    import re
+
+    from cosim.descriptions import read_fmu
+    from cosim.slaves import make_slave
+
+    def share(xml: str) -> str:
+        vr = re.search(r'name="int_in" valueReference="(\d+)"', xml).group(1)
+        return re.sub(r'(name="real_gain" valueReference=")\d+', rf"\g<1>{vr}", xml)
+
+    model = read_fmu(_rewritten(tmp_path, "shared_vr", share))
+    assert model.variables["real_gain"].value_reference == model.variables["int_in"].value_reference
+    slave = make_slave("ft", model)
+    try:
+        slave.bind(["int_in"], [], np.zeros(0), [], np.zeros(0))  # the Real's 1.0 is no start of the Integer
+        assert list(slave.input_values) == [0.0]
+    finally:
+        slave.free()
+
+
+def test_an_end_on_a_recorded_row_keeps_that_row_as_recorded():
+    """Jacobi: the second FMU has stepped past the end when the first ends on a grid point; the row
+    there is the one recorded before the step, not the values after it."""
+    text = 'connections = ["first.real_out -> second.real_in"]\n' + \
+        _scenario(name="second") + \
+        f'[components.first]\nfmu = "{fmu("TypesFeedthrough")}"\nparameters = {{ terminate_time = 0.05 }}\n'
+    frame = cosim.run(text, {"simulation.algorithm": "jacobi"}, write_files=False).frame  # second steps first
+    assert frame.index[-1] == pytest.approx(0.05) and frame.index.is_unique
+    assert frame["second.counter"].iloc[-1] == 5 and frame["second.x_out"].iloc[-1] == pytest.approx(math.exp(-0.05))
+
+
+def test_teardown_problems_are_reported_once_by_a_cached_instance():
+    from cosim.slaves import SlaveCache
+
+    cache = SlaveCache()
+    try:
+        first = cosim.run(_scenario("parameters = { fail_phase = 6 }"), write_files=False, cache=cache)
+        second = cosim.run(_scenario(), write_files=False, cache=cache)
+        assert any("fmi2Terminate" in w for w in first.warnings)
+        assert not any("fmi2Terminate" in w for w in second.warnings)
+    finally:
+        cache.close()

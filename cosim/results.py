@@ -135,13 +135,17 @@ def package_versions() -> dict[str, str]:
 
 
 def write(result: Result, folder: Path, fmt: str = "parquet") -> list[Path]:
-    """Write the frame and the metadata into `folder`; returns the files written."""
+    """Write the frame and the metadata into `folder`; returns the files written. Each file is written
+    whole under a temporary name and renamed into place (a reader never sees half of one, a crash
+    leaves the previous one intact), the metadata last; the frame file of the other format, a previous
+    run's, is removed so that reading the folder back gives this run."""
     folder.mkdir(parents=True, exist_ok=True)
     frame_file = folder / FRAME_FILES[fmt]
+    staged = frame_file.with_name(f".{frame_file.name}.tmp")
     if fmt == "parquet":
-        result.frame.to_parquet(frame_file)
+        result.frame.to_parquet(staged)
     else:
-        result.frame.to_csv(frame_file)
+        result.frame.to_csv(staged)
     structure = result.structure
     scenario = structure.scenario
     fmus = {c.name: c.model.path for c in structure.components.values() if c.kind == "fmu"}
@@ -167,7 +171,13 @@ def write(result: Result, folder: Path, fmt: str = "parquet") -> list[Path]:
         "notes": list(getattr(structure, "notes", [])),
     }
     meta_file = folder / METADATA_FILE
-    meta_file.write_text(json.dumps(meta, indent=2, default=_json_default))
+    staged_meta = meta_file.with_name(f".{meta_file.name}.tmp")
+    staged_meta.write_text(json.dumps(meta, indent=2, default=_json_default))
+    for other in FRAME_FILES.values():
+        if other != frame_file.name:
+            (folder / other).unlink(missing_ok=True)
+    staged.replace(frame_file)
+    staged_meta.replace(meta_file)
     return [frame_file, meta_file]
 
 

@@ -68,6 +68,19 @@ def instantiate(structure: SystemStructure, cache: SlaveCache | None = None) -> 
     return components
 
 
+def _check_folder(structure: SystemStructure, folder: Path) -> None:
+    from .checks import ScenarioError
+
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / ".cosim-write-check"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ScenarioError(structure.scenario.path, "output.folder",
+                            f"the results cannot be written into {folder}: {exc.strerror or exc}") from None
+
+
 def run(scenario: str | Path | dict | Scenario | SystemStructure, overrides: dict | None = None, *,
         output: str | Path | None = None, write_files: bool = True, plot: bool = False, fmt: str | None = None,
         progress=None, cache: SlaveCache | None = None, **kwargs) -> Result:
@@ -82,6 +95,8 @@ def run(scenario: str | Path | dict | Scenario | SystemStructure, overrides: dic
     structure = structure_of(scenario, _normalise_overrides(overrides, kwargs))
     fmt = fmt or structure.output.format
     folder = Path(output) if output is not None else (structure.output.folder or Path("results") / structure.name)
+    if write_files:  # before simulating: a folder that cannot be written would lose the run
+        _check_folder(structure, folder)
     status, error, rows, wall, fired, end = "ok", None, 0, 0.0, [], None
     units, teardown = structure.units, []
     kinds = {ref: "unsigned" if structure.variable(ref).type.startswith("UInt") else structure.variable(ref).kind

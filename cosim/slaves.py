@@ -555,7 +555,7 @@ class FMUSlave(Component):
     keep_open = False  # True for slaves a sweep worker reuses across runs (see SlaveCache)
 
     def close(self):
-        if self.keep_open and self.state != "fatal":  # reused for the next run: terminate and reset, do not free
+        if self.keep_open and self.state not in ("error", "fatal"):  # reused next run: terminate, reset, not freed
             self.reset()
             return
         self.free()
@@ -633,7 +633,8 @@ def make_slave(name: str, model: ModelDescription) -> FMUSlave:
 
 class SlaveCache:
     """FMU instances kept across runs (a sweep worker): each (FMU file, component name) is extracted
-    and instantiated once, then fmi2Reset between runs. Free them with :meth:`close`."""
+    and instantiated once, then fmi2Reset between runs; an instance that failed (error, fatal) is
+    freed and a new one made, never reused. Free them with :meth:`close`."""
 
     def __init__(self):
         self._slaves: dict[tuple[str, str], FMUSlave] = {}
@@ -641,7 +642,7 @@ class SlaveCache:
     def get(self, name: str, model: ModelDescription) -> FMUSlave:
         key = (str(Path(model.path).resolve()), name)
         slave = self._slaves.get(key)
-        if slave is not None and slave.state in ("fatal", "freed"):  # freed after a fatal error: a new instance
+        if slave is not None and slave.state in ("error", "fatal", "freed"):  # a failed instance is never reused
             slave.free()
             slave = None
         if slave is None:

@@ -228,17 +228,41 @@ def test_a_failed_instantiation_is_reported_with_the_fmus_log(tmp_path):
     assert "Instantiate failed" in str(info.value) and (tmp_path / "metadata.json").is_file()
 
 
-def test_a_slave_cache_reuses_an_instance_after_an_error():
+def test_a_slave_cache_never_reuses_a_failed_instance():
     from cosim.slaves import SlaveCache
 
     cache = SlaveCache()
     try:
+        cosim.run(_scenario(), write_files=False, cache=cache)
+        healthy = next(iter(cache._slaves.values()))
+        cosim.run(_scenario(), write_files=False, cache=cache)
+        assert next(iter(cache._slaves.values())) is healthy  # a run that ended well: reset and reused
         with pytest.raises(RunFailed):
             cosim.run(_scenario("parameters = { fail_phase = 3, fail_time = 0.02 }"), write_files=False, cache=cache)
+        assert healthy.state == "freed"
         result = cosim.run(_scenario('parameters = { string_in = "again" }'), write_files=False, cache=cache)
         assert result.ok and result.frame["ft.string_out"].iloc[-1] == "again" and len(cache) == 1
+        assert next(iter(cache._slaves.values())) is not healthy
     finally:
         cache.close()
+
+
+def test_results_are_written_whole_and_a_format_switch_leaves_no_stale_file(tmp_path):
+    from cosim.results import read_frame
+
+    text = _scenario('parameters = { string_in = "one" }')
+    cosim.run(text, output=tmp_path)
+    cosim.run(text, {"ft.string_in": "two"}, output=tmp_path, fmt="csv")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["metadata.json", "result.csv"]  # no temporary, no parquet
+    assert read_frame(tmp_path)["ft.string_out"].iloc[-1] == "two"
+
+
+def test_an_output_folder_that_cannot_be_written_is_found_before_simulating(tmp_path):
+    blocker = tmp_path / "taken"
+    blocker.write_text("a file, not a folder")
+    proc = _cli("run", _write(tmp_path, _scenario()), "-o", str(blocker / "run"))
+    assert proc.returncode == 2 and "output.folder" in proc.stderr and "Traceback" not in proc.stderr
+    assert "status" not in proc.stdout  # nothing simulated
 
 
 def test_a_non_finite_connected_output_stops_the_run_naming_it():

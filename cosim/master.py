@@ -42,7 +42,8 @@ from typing import TYPE_CHECKING, Callable, NamedTuple
 import numpy as np
 
 from .loops import LoopPlan, LoopSolver
-from .slaves import Component, ComponentError, EndRequested, StringTable
+from .fmi_values import StringTable
+from .slaves import Component, ComponentError, EndRequested
 
 if TYPE_CHECKING:
     from .system import Event  # the structure's elements (Connection, Event, Settings) live there

@@ -160,8 +160,7 @@ def _file_name(name: str) -> str:
 
 
 def _connector(var) -> bool:
-    """A variable written as an SSP connector: a scalar of a type libcosim reads (no enumeration,
-    binary or FMI 3.0 array element)."""
+    """A variable written as an SSP connector: a scalar of a type libcosim reads (Real, Integer, ...)."""
     return _ssp_type(var.type) in CONNECTOR_TYPES and var.array is None
 
 
@@ -230,8 +229,8 @@ def _write_experiment(root, structure) -> None:
 
 
 def _annotation(parent, kind: str, prefix: str):
-    """An ssc:Annotation declaring the namespace of its content: on the annotation, not on the content,
-    because libcosim takes every child of osp:Algorithm, an xmlns attribute too, for an algorithm."""
+    """An ssc:Annotation declaring its content's namespace on itself: libcosim takes every child of
+    osp:Algorithm, an xmlns attribute too, for an algorithm."""
     from lxml import etree
 
     return etree.SubElement(parent, _q("ssc", "Annotation"), nsmap={prefix: NS[prefix]}, type=kind)

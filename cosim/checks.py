@@ -32,14 +32,15 @@ def nearest(word: str, candidates) -> str:
 
 
 def read_toml(source: str | Path, what: str) -> tuple[dict, str, Path | None]:
-    """(data, text, path) of a TOML file (a Path, or a str ending in .toml) or of TOML text; a missing
-    file or invalid TOML is a ScenarioError naming the file and line."""
+    """(data, text, path) of a TOML file or of TOML text. A Path, or a str of one line that ends in
+    .toml, names an existing file or has no '=' (so cannot be TOML text of a key), is a file: one that
+    does not exist, is a folder, cannot be read or is not UTF-8 is a ScenarioError naming it, as is
+    invalid TOML (with its line)."""
     path = None
-    if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source and source.endswith(".toml")):
+    if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source and (
+            source.endswith(".toml") or "=" not in source or _is_file(source))):
         path = Path(source)
-        if not path.is_file():
-            raise ScenarioError(path, "", f"{what} not found")
-        text = path.read_text()
+        text = _file_text(path, what)
     else:
         text = str(source)
     try:
@@ -47,6 +48,31 @@ def read_toml(source: str | Path, what: str) -> tuple[dict, str, Path | None]:
     except tomllib.TOMLDecodeError as exc:
         line = re.search(r"line (\d+)", str(exc))
         raise ScenarioError(path, "", f"not valid TOML: {exc}", int(line.group(1)) if line else None) from exc
+
+
+def _is_file(text: str) -> bool:
+    try:
+        return Path(text).is_file()
+    except OSError:  # e.g. a name too long for the file system: TOML text, not a path
+        return False
+
+
+def _file_text(path: Path, what: str) -> str:
+    """The text of a user file; TOML is UTF-8 (TOML 1.0), so other bytes are an error naming the line."""
+    try:
+        data = path.read_bytes()
+    except IsADirectoryError:
+        raise ScenarioError(path, "", f"is a folder, not a {what}") from None
+    except (FileNotFoundError, NotADirectoryError):
+        raise ScenarioError(path, "", f"no such {what}") from None
+    except OSError as exc:
+        raise ScenarioError(path, "", f"cannot read the {what}: {exc.strerror or exc}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise ScenarioError(path, "", f"not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start}); "
+                            f"a {what} is TOML, which is UTF-8: save it as UTF-8", line) from None
 
 
 _PART = re.compile(r'"([^"]*)"|([^.\[\]"]+)|\[(\d+)\]')
@@ -135,8 +161,9 @@ def value_problem(spec, ref: str, value) -> str | None:
     """What is wrong with setting `ref` (a variable of VariableSpec `spec`) to `value` (type,
     finiteness, the declared range, an enumeration's items), or None."""
     if not spec.settable:
-        return (f"{ref} is a {spec.causality} (initial {spec.initial or 'calculated'}): only parameters, inputs and "
-                "variables with an exact or approximate start value (states) can be set")
+        article = "an" if spec.causality[0] in "aeiou" else "a"
+        return (f"{ref} is {article} {spec.causality} (initial {spec.initial or 'calculated'}): only parameters, "
+                "inputs and variables with an exact or approximate start value (states) can be set")
     kind = spec.kind
     if kind == "boolean":
         return None if isinstance(value, bool) else f"{ref} is a Boolean: expected true or false, got {value!r}"
@@ -175,6 +202,29 @@ def value_problem(spec, ref: str, value) -> str | None:
     return None
 
 
+def connection_problem(left: str, src, right: str, dst,
+                       unit_definitions: dict | None = None) -> str | None:
+    """What forbids connecting output `src` to input `dst`, or None: the kinds must agree (Real to
+    Real — Float32 and Float64 alike —, integers to integers, Boolean, String, Binary, an Enumeration
+    to one of the same type), and Real units must measure the same quantity unless one declares none
+    (`src`, `dst`: their VariableSpecs)."""
+    from .units import same_dimension
+
+    if src.kind != dst.kind:
+        return (f"type mismatch: {left} is {src.type}, {right} is {dst.type}; a connection joins variables of one "
+                "kind (Real, integer, Boolean, String, Enumeration)")
+    if src.kind == "integer" and src.type != dst.type:
+        (low, high), (target_low, target_high) = INTEGER_BOUNDS[src.type], INTEGER_BOUNDS[dst.type]
+        if low < target_low or high > target_high:
+            return (f"{left} is an {src.type}, {right} an {dst.type}: a value of the first may not fit the second "
+                    "(an integer connection may widen, not narrow)")
+    if src.kind == "enumeration" and src.declared_type != dst.declared_type:
+        return f"type mismatch: {left} is the enumeration {src.declared_type}, {right} is {dst.declared_type}"
+    if src.kind == "real" and src.unit and dst.unit and not same_dimension(src.unit, dst.unit, unit_definitions):
+        return f"unit mismatch: {left} is in [{src.unit}], {right} in [{dst.unit}]"
+    return None
+
+
 class Checker:
     """Errors and value checks for one user file (its path and text, for line numbers)."""
 
@@ -183,8 +233,11 @@ class Checker:
 
     def error(self, key: str, message: str, needle: str | None = None, line_key: str | None = None) -> ScenarioError:
         """A ScenarioError at `key` (its line looked up by `line_key` when given)."""
-        line = line_of(self.text, line_key if line_key is not None else key, needle) if self.path else None
-        return ScenarioError(self.path, key, message, line)
+        return ScenarioError(self.path, key, message, self.line(line_key if line_key is not None else key, needle))
+
+    def line(self, key: str, needle: str | None = None) -> int | None:
+        """The line of `key` (or of `needle` within its table) in the file, None for text without a file."""
+        return line_of(self.text, key, needle) if self.path else None
 
     def table(self, value, key: str, what: str, allowed=None) -> dict:
         """`value` must be a table; with `allowed`, every key of it must be one of them."""
@@ -209,6 +262,18 @@ class Checker:
         if problem:
             raise self.error(key, problem, needle)
         return value
+
+    def interval(self, table, key: str, what: str, needle: str | None = None) -> tuple[float, float]:
+        """(low, high) of a table { min = ..., max = ... }, either optional (-inf, +inf), at least one
+        given, both finite and min < max."""
+        shape = f"{what}: {{ min = ..., max = ... }} (either optional)"
+        if not self.table(table, key, shape, ("min", "max")):
+            raise self.error(key, f"empty; {shape}", needle)
+        low, high = (self.number(table[side], join(key, side), needle=needle) if side in table else default
+                     for side, default in (("min", -math.inf), ("max", math.inf)))
+        if not low < high:
+            raise self.error(key, f"min ({low:g}) must be below max ({high:g})", needle)
+        return float(low), float(high)
 
     def choice(self, value, choices, key: str, what: str = "one of"):
         if value not in choices or isinstance(value, bool):
@@ -258,3 +323,25 @@ def flatten_overrides(table: dict, prefix: str = "") -> dict:
         else:
             out[name] = value
     return out
+
+
+def named_tables(table) -> dict:
+    """A table of tables keyed by dotted names ('component.variable' = { ... }) as name -> its table.
+    TOML's unquoted dotted keys (spring.x = {...}, or an override bounds.spring.x.max) nest the name, a
+    quoted key ("spring.x" = {...}) does not; both are read, the tables of one name merged (later keys
+    win: an override's after the file's). A level whose values are all tables is a part of a name."""
+    entries: dict = {}
+
+    def walk(level: dict, prefix: str) -> None:
+        for name, value in level.items():
+            full = f"{prefix}{name}"
+            if isinstance(value, dict) and value and all(isinstance(v, dict) for v in value.values()):
+                walk(value, full + ".")
+            elif isinstance(value, dict) and isinstance(entries.get(full), dict):
+                entries[full] = {**entries[full], **value}
+            else:
+                entries[full] = value
+
+    if isinstance(table, dict):
+        walk(table, "")
+    return entries

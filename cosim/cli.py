@@ -49,6 +49,14 @@ def _cmd_validate(args) -> int:
     return 1 if failed else 0
 
 
+def _path_argument(text: str) -> str:
+    """An argparse type for a file or folder option: a path, not the empty string (which would be the
+    current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a path, got an empty string")
+    return text
+
+
 def _parse_assignment(text: str):
     """'spring.k=1e3' -> ('spring.k', 1000.0); values are TOML
     literals (numbers, true/false, quoted strings), anything else is taken as a string."""
@@ -75,21 +83,26 @@ def _overrides(args, command: str) -> dict | None:
 
 def _cmd_run(args) -> int:
     from .checks import ScenarioError
-    from .runner import RunFailed, run
+    from .isolation import exit_code
+    from .runner import RunFailed, RunInterrupted, run
 
     overrides = _overrides(args, "run")
     if overrides is None:
         return 2
-    try:
-        result = run(args.scenario, overrides, output=args.output, plot=args.plot, fmt="csv" if args.csv else None)
+    try:  # in a child process: an FMU that crashes costs the run, not its rows and files
+        result = run(args.scenario, overrides, output=args.output, plot=args.plot, fmt="csv" if args.csv else None,
+                     isolate=True)
     except ScenarioError as exc:
         print(f"cosim run: error: {exc}", file=sys.stderr)
         return 2
     except RunFailed as exc:
-        result = exc.result
         print(f"cosim run: simulation failed: {exc}", file=sys.stderr)
-        _print_summary(result)
+        _print_summary(exc.result)
         return 1
+    except RunInterrupted as exc:
+        print(f"cosim run: {exc}; the rows so far are written", file=sys.stderr)
+        _print_summary(exc.result)
+        return exit_code(exc.signum)
     _print_summary(result)
     return 0
 
@@ -192,7 +205,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("scenario", help="scenario file, e.g. scenarios/default.toml; or one FMU (model.fmu, run on its "
                    "DefaultExperiment) or an SSP (system.ssp)")
-    p.add_argument("-o", "--output", help="output folder (default: [output].folder, else results/<scenario>)")
+    p.add_argument("-o", "--output", type=_path_argument,
+                   help="output folder (default: [output].folder, else results/<scenario>)")
     p.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
                    help="override a parameter or a simulation setting (simulation.stop=2.0); repeatable")
     p.add_argument("--plot", action="store_true", help="also write the figures of the scenario's analysis (PNG)")
@@ -239,7 +253,8 @@ def build_parser() -> argparse.ArgumentParser:
         "`cosim run FILE.ssp` runs an archive, and a scenario can reference one with ssp = \"FILE.ssp\".",
     )
     p.add_argument("scenario", help="scenario file, e.g. a scenario of FMUs only")
-    p.add_argument("-o", "--output", metavar="FILE.ssp", help="the archive to write (default: <scenario>.ssp here)")
+    p.add_argument("-o", "--output", metavar="FILE.ssp", type=_path_argument,
+                   help="the archive to write (default: <scenario>.ssp here)")
     p.add_argument("--set", action="append", metavar="COMPONENT.PARAMETER=VALUE",
                    help="override a start value or a simulation setting before exporting; repeatable")
     p.set_defaults(func=_cmd_export_ssp)
@@ -253,12 +268,36 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    import signal
+    import threading
+
+    from .isolation import exit_code
+
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    return args.func(args)
+    terminated = []
+
+    def on_sigterm(signum, frame):  # ends a command as Ctrl-C does (results so far kept), exit 143
+        terminated.append(signum)
+        raise KeyboardInterrupt
+
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, on_sigterm) if main_thread else None
+    try:
+        code = args.func(args)
+    except KeyboardInterrupt:
+        code = exit_code(signal.SIGINT)
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
+    from .isolation import FORWARDED
+
+    if code == exit_code(signal.SIGINT) and signal.SIGTERM in terminated + FORWARDED:
+        return exit_code(signal.SIGTERM)
+    return code
 
 
 if __name__ == "__main__":

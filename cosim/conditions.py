@@ -14,6 +14,7 @@ macro-step boundary costs one call.
 from __future__ import annotations
 
 import ast
+import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -122,7 +123,34 @@ def parse(text) -> Condition:
         elif isinstance(node, ast.Constant):
             if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
                 raise ConditionError(f"'{ast.unparse(node)}' is not a number")
+            try:
+                finite = math.isfinite(float(node.value))  # 1e999 reads as inf
+            except OverflowError:  # an integer beyond float64
+                finite = False
+            if not finite:
+                raise ConditionError(f"{ast.unparse(node)} in {text!r} is not a finite float64 number")
         elif not isinstance(node, _ALLOWED):
             raise ConditionError(f"'{ast.unparse(node)}' is not allowed in a condition (comparisons, arithmetic, "
                                  "and/or/not, abs/min/max over variables, numbers and time)")
     return Condition(text.strip(), tuple(references), tree)
+
+
+def locate_problems(components, delay: float, extrapolation: int) -> list[str]:
+    """Why a condition cannot be located inside a macro step (empty: it can). Locating rolls every
+    component back to the step's start and steps it again with shorter steps: each must save and
+    restore its state and take any step (ComponentSpecs `components`)."""
+    why = []
+    for comp in components:
+        if comp.kind != "fmu":
+            why.append(f"{comp.name} is a Python block (its state cannot be rolled back)")
+        elif not comp.model.can_get_and_set_state:
+            why.append(f"{comp.name} cannot save and restore its state (canGetAndSetFMUstate is false)")
+        elif not comp.model.can_handle_variable_step:
+            why.append(f"{comp.name} takes only its fixed step (canHandleVariableCommunicationStepSize is false)")
+        elif comp.step_multiple != 1:
+            why.append(f"{comp.name} steps at a multiple of the macro step")
+    if delay:
+        why.append("a located event has no delay")
+    if extrapolation:
+        why.append("the steps taken again hold their inputs: no extrapolation")
+    return why

@@ -215,8 +215,12 @@ def _variable_specs(v, variables: dict, enumerations: dict) -> list[str]:
     if KINDS[v.type] != "real":
         unit = "1"  # counts, flags, text: dimensionless, never unit-checked
     shape = tuple(v.shape or ())
+    low, high = _as_float(v.min), _as_float(v.max)
+    if any(bound is not None and math.isnan(bound) for bound in (low, high)) or (
+            low is not None and high is not None and low > high):  # no value could be set or checked against it
+        raise DescriptionError(f"variable '{v.name}' declares min = {v.min} and max = {v.max}: not a range")
     common = dict(causality=v.causality, type=v.type, unit=unit, description=v.description or "",
-                  variability=v.variability, min=_as_float(v.min), max=_as_float(v.max), initial=v.initial,
+                  variability=v.variability, min=low, max=high, initial=v.initial,
                   declared_type=declared.name if declared is not None else None, value_reference=v.valueReference,
                   items=tuple(enumerations.get(declared.name, {}).items()) if declared is not None else ())
     if not shape:

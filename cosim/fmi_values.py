@@ -16,10 +16,11 @@ class StringTable:
     output is published as the code of its text here, and an input set from a code gets its bytes.
     One table per execution, shared by its components; code 0 is the empty string."""
 
-    def __init__(self):
+    def __init__(self, on_new=None):
         self.values: list = [""]
         self._codes: dict = {"": 0.0}
         self._raw: list[bytes] = [b""]
+        self._on_new = on_new  # told each new text, in code order (a spool keeps them beside the rows)
 
     def code(self, value) -> float:
         """The code of a str (or bytes, a Binary value)."""
@@ -29,6 +30,8 @@ class StringTable:
             self._codes[value] = code
             self.values.append(value)
             self._raw.append(value if isinstance(value, bytes) else value.encode("utf-8"))
+            if self._on_new is not None:
+                self._on_new(value)
         return code
 
     def code_of_bytes(self, raw: bytes | None) -> float:
@@ -37,10 +40,6 @@ class StringTable:
 
     def raw(self, code: float) -> bytes:
         return self._raw[int(code)]
-
-    def decode(self, codes) -> list:
-        """The texts of a column of codes."""
-        return [self.values[int(c)] for c in codes]
 
 
 # FMI type -> (getter, setter, ctypes element type); Enumerations travel as Integer (FMI 2.0) or Int64 (3.0)

@@ -320,7 +320,9 @@ def load_table(folder: Path) -> ModelTable:
         Variable(
             "solver_step", "Real", "parameter", "fixed",
             "internal integrator substep; the macro step is split into ceil(H/solver_step) equal substeps",
-            unit="s", start=float(solver.get("step", 1e-5)), positive=True,
+            # min: declared as accepted (an FMI min is inclusive, so "positive" alone would declare 0);
+            # 1 ns is a judgement: a 1 ms macro step in a million substeps
+            unit="s", start=float(solver.get("step", 1e-5)), positive=True, min=1e-9,
         )
     )
     variables.append(

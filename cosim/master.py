@@ -2,7 +2,9 @@
 
 Four small ideas, after libcosim: an :class:`Execution` steps *components* with an *algorithm*
 (Jacobi or Gauss-Seidel); *events* (manipulators) change variables at scheduled macro-step
-boundaries; a *recorder* (observer) keeps chosen variables in a preallocated array.
+boundaries; a *recorder* (observer) keeps chosen variables in a chunk of fixed size that goes to a
+sink (:mod:`cosim.recording`: memory, or a spool on disk) when full — memory does not grow with the
+run — and where plausibility bounds are checked, once per chunk.
 
 One macro step k -> k+1, from t_k = t0 + k H (time is always the step count times H, never a float
 accumulated step by step), reads top to bottom in :meth:`Execution._macro_step`:
@@ -32,6 +34,8 @@ The orders, loops, step grid and events come checked from the system structure. 
 allocates nothing: every buffer, index array and bound method is prepared in :meth:`Execution.__init__`
 (:class:`StepPlan`, :class:`FeedthroughPlan`); only an algebraic loop pays for Newton (:class:`LoopPlan`).
 An FMU that asks to end the simulation ends the run cleanly, its last row stamped at its last successful time.
+Each macro step's number is marked in :data:`cosim.isolation.CALLS` (the FMU slaves mark their calls),
+so that a run in a child process that an FMU crashes is reported with the component and the step.
 """
 
 from __future__ import annotations
@@ -43,7 +47,8 @@ import numpy as np
 
 from .loops import LoopPlan, LoopSolver
 from .fmi_values import StringTable
-from .slaves import Component, ComponentError, EndRequested
+from .recording import MemoryRecord, Plausibility, RecordChunk
+from .slaves import CALLS, Component, ComponentError, EndRequested
 
 if TYPE_CHECKING:
     from .system import Event  # the structure's elements (Connection, Event, Settings) live there
@@ -105,7 +110,7 @@ class Execution:
     (:class:`cosim.structure.SystemStructure`), bound to the master's buffers. Nothing is checked
     here: the structure has checked the scenario, the components are its instances."""
 
-    def __init__(self, structure, components: dict[str, Component]):
+    def __init__(self, structure, components: dict[str, Component], sink=None):
         self.structure = structure
         self.settings = settings = structure.settings
         self.components = [components[name] for name in structure.components]
@@ -141,21 +146,22 @@ class Execution:
         self._history_discrete = [row[nc:] for row in self._history_rows]
         self._extrapolated_discrete = self.extrapolated[nc:]
 
-        # -- recording: a staging row the components fill, copied into a preallocated table
+        # -- recording: a staging row [row number, values...] the components fill, copied into a chunk
+        # of fixed size that goes to the sink when full (memory does not grow with the run's length)
         self.recorded = structure.recorded
         rec_by_comp: dict[str, list[str]] = {c.name: [] for c in self.components}
         for item in self.recorded:
             comp_name, var = item.split(".", 1)
             rec_by_comp[comp_name].append(var)
         self.n_rows = self.n_steps // settings.decimation + 1
-        self.record = np.full((self.n_rows + 1, len(self.recorded)), np.nan)  # + the row of an end request
-        self._record_rows = list(self.record)
-        self._stage = np.zeros(len(self.recorded))
+        self.sink = sink if sink is not None else MemoryRecord()
+        self._stage_row = np.zeros(len(self.recorded) + 1)
+        self._stage = self._stage_row[1:]
         self.columns: list[str] = []
 
         # -- bind every component: its input layout (Gauss-Seidel: fresh sources first), outputs, records
         self._plans: dict[str, StepPlan] = {}
-        self.strings = StringTable()  # the texts of String signals, one table for every component
+        self.strings = StringTable(on_new=self.sink.add_text)  # the texts of String signals, one table for all
         for comp in self.components:
             comp.strings = self.strings
             conns = [c for c in connections if c.target == comp.name]
@@ -225,8 +231,10 @@ class Execution:
         self.fired: list[tuple[float, Event, float | None]] = []  # (held [s], event, applied [s] when located)
         self._saved_outputs, self._saved_step = np.zeros(len(self.outputs)), -1  # the rollback point
         self._reset_events()
-        self.rows_written = 0
         self.ended: EndRequested | None = None  # an FMU's request to end the simulation, if one came
+        self.chunk = RecordChunk(self.sink, self.columns, self.n_rows + 1, settings.start,
+                                 settings.decimation * settings.step, self._stage_row,
+                                 Plausibility(structure, self.columns, self.signal_index, self.outputs, self.by_name))
 
     # -- running --
 
@@ -275,31 +283,42 @@ class Execution:
         return int(round((time - self.settings.start) / self.settings.step))
 
     def run(self, progress=None) -> int:
-        """Initialize and run all macro steps; returns the number of recorded rows.
-        Raises SimulationFailed (the rows so far stay in self.record). An FMU's request to end the
-        simulation ends it there: `ended` says who and when, the last row holds the values then."""
+        """Initialize and run all macro steps; returns the number of recorded rows, which are in the
+        sink. Raises SimulationFailed (the rows so far are in the sink). An FMU's request to end the
+        simulation ends it there: `ended` says who and when, the last row holds the values then.
+        An interruption (KeyboardInterrupt, a signal) leaves the rows so far in the sink too."""
         s = self.settings
         H, t0, n = s.step, s.start, self.n_steps
         self._reset_events()  # a second run replays every event
         self.ended = None
+        self.chunk.restart()
+        marker = CALLS.step  # the macro step, for the message of a component that crashes the process
         try:
             self.initialize()
             for k in range(n):
+                marker.value = k
                 self._macro_step(k, t0 + k * H, t0 + (k + 1) * H, H)
                 if progress is not None:
                     progress(k + 1, n)
             self._record_row(n)
+            self.chunk.flush()
         except EndRequested as end:
             self.ended = end
             try:
                 self._record_end(end)
+                self.chunk.flush()
             except ComponentError as exc:  # the FMUs no longer answer: the rows so far stand
-                raise SimulationFailed(exc, self.rows_written) from exc
+                self.chunk.flush(check=False)
+                raise SimulationFailed(exc, self.chunk.written) from exc
         except ComponentError as exc:
+            self.chunk.flush(check=False)
             if exc.status != "a non-finite output" and not math.isfinite(np.dot(self.outputs, self._zero_probe)):
                 exc = self._non_finite(exc.time, f"; {exc.component} then failed: {exc.status}")  # its source's fault
-            raise SimulationFailed(exc, self.rows_written) from exc
-        return self.rows_written
+            raise SimulationFailed(exc, self.chunk.written) from exc
+        except BaseException:  # interrupted: the rows so far go to the sink all the same
+            self.chunk.flush(check=False)
+            raise
+        return self.chunk.written
 
     def _macro_step(self, k: int, t: float, t_next: float, H: float) -> None:
         # 1. events at the macro-step boundary t_k: conditions that now hold schedule theirs
@@ -509,29 +528,23 @@ class Execution:
             return
         if self._staged != k:  # staged already by the conditions, and no event since
             self._stage_values(k)
-        np.copyto(self._record_rows[k // self.settings.decimation], self._stage)
-        self.rows_written = k // self.settings.decimation + 1
+        self.chunk.add(k // self.settings.decimation)
 
     def _record_end(self, end: EndRequested) -> None:
         """The row of an end request, stamped at the requesting FMU's last successful time: the values
         as the components left it (those that had stepped already show their step's end); none when
         the last recorded row has that time."""
         s = self.settings
-        last = s.start + (self.rows_written - 1) * s.decimation * s.step  # the last recorded row's time [s]
-        if self.rows_written and last >= end.time - 1e-9 * s.step:
+        last = s.start + (self.chunk.written - 1) * s.decimation * s.step  # the last recorded row's time [s]
+        if self.chunk.written and last >= end.time - 1e-9 * s.step:
             return  # the row at that time is recorded already (components that stepped on are past it)
         self._stage_values(-1)
-        np.copyto(self._record_rows[self.rows_written], self._stage)
-        self.rows_written += 1
+        self.chunk.end_time = end.time
+        self.chunk.add(-1)  # stamped with the end's time when flushed
 
-    def times(self) -> np.ndarray:
-        """Time stamps of the recorded rows: t0 + row * decimation * H (from integers), rounded to
-        1e-12 s so that row 1900 at H = 1 ms is the double 1.9 (frame.loc[1.9] works)."""
-        s = self.settings
-        times = np.round(s.start + np.arange(self.n_rows + 1) * (s.decimation * s.step), 12)
-        if self.ended is not None:
-            times[self.rows_written - 1] = self.ended.time
-        return times
+    @property
+    def rows_written(self) -> int:
+        return self.chunk.written
 
     def close(self) -> list[str]:
         """Terminate and free every component (extracted FMU folders are removed); returns what went

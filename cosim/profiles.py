@@ -57,9 +57,9 @@ def make_profile(spec: dict, base_dir: Path) -> Callable[[float], float]:
         raise ProfileError(key, f"profile '{kind}' has no key '{key}'{nearest(key, required | optional)}; "
                            f"its keys are {sorted(required | optional)}")
 
-    def number(key, default=None):
+    def number(key, default=None, minimum=None):
         value = spec.get(key, default)
-        problem = number_problem(value, what=f"a number for '{key}'")
+        problem = number_problem(value, what=f"a number for '{key}'", minimum=minimum)
         if problem:
             raise ProfileError(key, problem)
         return float(value)
@@ -71,8 +71,11 @@ def make_profile(spec: dict, base_dir: Path) -> Callable[[float], float]:
         initial, final, when = number("initial"), number("final"), number("time")
         return lambda t: final if t >= when - 1e-12 else initial
     if kind == "sine":
-        offset, amplitude, frequency = number("offset"), number("amplitude"), number("frequency")
+        offset, amplitude, frequency = number("offset"), number("amplitude"), number("frequency", minimum=0.0)
         phase, start = number("phase", 0.0), number("start", 0.0)
+        if not math.isfinite(abs(offset) + abs(amplitude)):  # its peaks
+            raise ProfileError("amplitude", f"offset {offset:g} and amplitude {amplitude:g} reach beyond the "
+                               "largest float: the profile's values must stay finite")
         omega = 2.0 * math.pi * frequency
         return lambda t: offset + amplitude * math.sin(omega * (t - start) + phase) if t >= start else offset
     if kind == "ramp":
@@ -91,6 +94,9 @@ def make_profile(spec: dict, base_dir: Path) -> Callable[[float], float]:
         times, values = spec["times"], spec["values"]
         return _table(times, values, "times", "values")
     # csv
+    for key in ("file", "time_column", "value_column"):
+        if not isinstance(spec[key], str):
+            raise ProfileError(key, f"expected a quoted string for '{key}', got {spec[key]!r}")
     path = Path(spec["file"])
     path = path if path.is_absolute() else base_dir / path
     if not path.is_file():
@@ -104,11 +110,24 @@ def make_profile(spec: dict, base_dir: Path) -> Callable[[float], float]:
     for key in ("time_column", "value_column"):
         if spec[key] not in table.columns:
             raise ProfileError(key, f"{path} has no column {spec[key]!r}; its columns are {list(table.columns)}")
-    return _table(list(table[spec["time_column"]]), list(table[spec["value_column"]]), "time_column",
-                  "value_column")
+    columns = []
+    for key in ("time_column", "value_column"):
+        numbers = pd.to_numeric(table[spec[key]], errors="coerce")
+        unread = table[spec[key]][numbers.isna() & table[spec[key]].notna()]
+        if len(unread):  # a text cell: its data row (after the header line)
+            raise ProfileError(key, f"column {spec[key]!r} of {path} is not numbers: row {unread.index[0] + 1} "
+                               f"is {unread.iloc[0]!r}")
+        columns.append(numbers.astype(float).tolist())
+    return _table(*columns, "time_column", "value_column")
 
 
 def _table(times, values, times_key, values_key):
+    for key, column in ((times_key, times), (values_key, values)):
+        if not isinstance(column, list):
+            raise ProfileError(key, f"'{key}' must be a list of numbers, got {column!r}")
+        for k, item in enumerate(column):  # numbers only: not "2" or true, which numpy would convert
+            if isinstance(item, (bool, np.bool_)) or not isinstance(item, (int, float, np.number)):
+                raise ProfileError(key, f"'{key}' must be numbers: item {k + 1} is {item!r}")
     try:
         t = np.asarray(times, dtype=float)
         y = np.asarray(values, dtype=float)

@@ -103,10 +103,10 @@ COLUMN_DTYPES = {"integer": "int64", "unsigned": "uint64", "enumeration": "int64
 
 
 def make_frame(times, values, columns, units: dict[str, str], kinds: dict[str, str] | None = None,
-               strings=None) -> pd.DataFrame:
+               texts: list | None = None) -> pd.DataFrame:
     """The frame of recorded rows (float64, as the master holds them) with each column of its
-    variable's type: Integer and Enumeration int64 (FMI 3.0 UInt* uint64), Boolean bool, String str (Binary bytes) decoded
-    from the execution's StringTable `strings`."""
+    variable's type: Integer and Enumeration int64 (FMI 3.0 UInt* uint64), Boolean bool, String str
+    (Binary bytes) decoded from `texts`, the execution's string table in code order."""
     frame = pd.DataFrame(values, index=pd.Index(times, name="time"), columns=columns)
     for column, kind in (kinds or {}).items():
         if column not in frame:
@@ -114,8 +114,8 @@ def make_frame(times, values, columns, units: dict[str, str], kinds: dict[str, s
         if kind in COLUMN_DTYPES:
             frame[column] = frame[column].astype(COLUMN_DTYPES[kind])
         elif kind in ("string", "binary"):
-            frame[column] = pd.Series(strings.decode(frame[column]) if strings is not None else [""] * len(frame),
-                                      index=frame.index, dtype=object)
+            decoded = [texts[int(c)] for c in frame[column]] if texts is not None else [""] * len(frame)
+            frame[column] = pd.Series(decoded, index=frame.index, dtype=object)
     frame.attrs["units"] = {c: units.get(c, "1") for c in columns}
     return frame
 
@@ -134,18 +134,17 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
-def write(result: Result, folder: Path, fmt: str = "parquet") -> list[Path]:
+def write(result: Result, folder: Path, fmt: str = "parquet", chunks=None, rows: int | None = None) -> list[Path]:
     """Write the frame and the metadata into `folder`; returns the files written. Each file is written
     whole under a temporary name and renamed into place (a reader never sees half of one, a crash
     leaves the previous one intact), the metadata last; the frame file of the other format, a previous
-    run's, is removed so that reading the folder back gives this run."""
+    run's, is removed so that reading the folder back gives this run. `chunks`: frames that make up
+    the record (one Parquet row group each), streamed instead of `result.frame` (a record too large
+    to load); `rows` their total."""
     folder.mkdir(parents=True, exist_ok=True)
     frame_file = folder / FRAME_FILES[fmt]
     staged = frame_file.with_name(f".{frame_file.name}.tmp")
-    if fmt == "parquet":
-        result.frame.to_parquet(staged)
-    else:
-        result.frame.to_csv(staged)
+    _write_frames(chunks if chunks is not None else [result.frame], staged, fmt)
     structure = result.structure
     scenario = structure.scenario
     fmus = {c.name: c.model.path for c in structure.components.values() if c.kind == "fmu"}
@@ -162,7 +161,7 @@ def write(result: Result, folder: Path, fmt: str = "parquet") -> list[Path]:
         "versions": package_versions(),
         "wall_time_s": result.wall_time,
         "simulated_time_s": result.simulated_time,
-        "rows": len(result.frame),
+        "rows": len(result.frame) if rows is None else rows,
         "units": result.units,
         "metrics": result.metrics,
         "warnings": result.warnings,
@@ -179,6 +178,29 @@ def write(result: Result, folder: Path, fmt: str = "parquet") -> list[Path]:
     staged.replace(frame_file)
     staged_meta.replace(meta_file)
     return [frame_file, meta_file]
+
+
+def _write_frames(frames, path: Path, fmt: str) -> None:
+    """Frames one after the other into one file: Parquet row groups (the schema of the first), or CSV."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    if fmt == "csv":
+        with open(path, "w", newline="") as handle:
+            for k, frame in enumerate(frames):
+                frame.to_csv(handle, header=k == 0)
+        return
+    writer = schema = None
+    try:
+        for frame in frames:
+            table = pa.Table.from_pandas(frame, schema=schema, preserve_index=True)
+            if writer is None:
+                schema = table.schema
+                writer = pq.ParquetWriter(path, schema)
+            writer.write_table(table)
+    finally:
+        if writer is not None:
+            writer.close()
 
 
 def _json_default(value):

@@ -6,12 +6,13 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from .checks import Checker, ScenarioError, nearest, read_toml
 
-SETTING_TABLES = ("simulation", "record", "output", "analysis")  # an override 'simulation.stop' etc.
+SETTING_TABLES = ("simulation", "record", "output", "analysis", "bounds")  # an override 'simulation.stop' etc.
 
 
 class ScenarioWarning(UserWarning):
@@ -74,7 +75,8 @@ def read(source: str | Path | dict | Scenario, overrides: dict | None = None) ->
 
 def apply_override(scenario: Scenario, key: str, value) -> None:
     """Apply one override to the document: 'component.parameter' sets a start value;
-    'simulation.stop', 'record.variables', 'output.folder', 'analysis.signals.x' set a setting;
+    'simulation.stop', 'record.variables', 'output.folder', 'analysis.signals.x' set a setting,
+    'bounds.spring.x.max' one side of a plausibility bound;
     'components.NAME.KEY' replaces a key of a component's table (e.g. its block)."""
     check = scenario.checker()
     parts = key.split(".")
@@ -109,3 +111,28 @@ def _set_path(scenario: Scenario, key: str, table: dict, parts: list[str], value
         if not isinstance(table, dict):
             raise ScenarioError(scenario.path, key, f"'{part}' is not a table")
     table[parts[-1]] = value
+
+
+def fmu_scenario(path: str | Path) -> Scenario:
+    """One FMU as a scenario of its own (``cosim run model.fmu``, as ``fmpy simulate`` does): the
+    component named by its model identifier, on its DefaultExperiment; where that gives no stop
+    time 1 s, and no step size 1/500 of the run (fmpy's defaults); a step that does not divide the
+    run is shortened to the nearest one that does. Its inputs keep their start values."""
+    from .descriptions import DescriptionError, read_fmu
+
+    path = Path(path).resolve()
+    try:
+        model = read_fmu(path)
+    except DescriptionError as exc:
+        raise ScenarioError(path, "fmu", f"cannot load FMU: {exc}") from None
+    data = {"title": path.stem, "components": {model.name: {"fmu": str(path)}}, "simulation": {}}
+    experiment = model.default_experiment
+    start = experiment.start or 0.0
+    stop = experiment.stop if experiment.stop is not None and experiment.stop > start else start + 1.0
+    step = experiment.step if experiment.step is not None and experiment.step > 0 else (stop - start) / 500
+    steps = math.ceil((stop - start) / step - 1e-9)  # a step that does not divide the run is shortened to
+    data["simulation"] = {"start": start, "stop": stop, "step": (stop - start) / steps}  # one that does
+    text = "\n".join([f'title = "{path.stem}"', "", "[simulation]",
+                      *[f"{key} = {value!r}" for key, value in data["simulation"].items()], "",
+                      f"[components.{model.name}]", f'fmu = "{path}"', ""])
+    return Scenario(data=data, path=path, text=text, overrides={}, original=data)

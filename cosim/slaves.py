@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import ctypes
 import shutil
-import tempfile
 from collections import deque
 from pathlib import Path
 
@@ -23,6 +22,8 @@ import numpy as np
 
 from .descriptions import ModelDescription, VariableSpec
 from .fmi_values import FMI2_TYPES, FMI3_TYPES, TEXT_TYPES, StringTable, Transfer
+from .isolation import CALLS, EVALUATE, GET, INITIALIZE, INSTANTIATE, SET, STATE, STEP, TEARDOWN, call_code
+from .scratch import new_dir as new_scratch_dir
 
 FMI_STATUS = {0: "fmi2OK", 1: "fmi2Warning", 2: "fmi2Discard", 3: "fmi2Error", 4: "fmi2Fatal", 5: "fmi2Pending"}
 
@@ -116,10 +117,14 @@ class FMUSlave(Component):
     TYPES = FMI2_TYPES
     STATUS = FMI_STATUS
 
-    def __init__(self, name: str, model: ModelDescription):
+    log_file = None  # an open text file every log line is also written to (a run in a child process)
+
+    def __init__(self, name: str, model: ModelDescription, index: int = 0):
         from fmpy import extract
 
         self.name = name
+        self.mark(index)
+        CALLS.call.value = self._marks[INSTANTIATE]
         self.model = model
         self.path = Path(model.path)
         self.variables: dict[str, VariableSpec] = model.variables
@@ -128,7 +133,7 @@ class FMUSlave(Component):
         self.strings = StringTable()  # the master gives every component of an execution the same one
         self.problems: list[str] = []  # what went wrong in the teardown (the results are not touched)
         self.state = "new"  # instantiated, initialized, error, fatal, freed
-        self._unzipdir = tempfile.mkdtemp(prefix=f"cosim-{name}-")
+        self._unzipdir = str(new_scratch_dir(name))  # named by pid: removed by a later process if this one is killed
         self._fmu = None
         try:
             extract(str(self.path), self._unzipdir)
@@ -146,9 +151,19 @@ class FMUSlave(Component):
 
     _prefix = "fmi2"
 
+    def mark(self, index: int) -> None:
+        """Its calls are marked as those of the index-th component (the message of a crash names it)."""
+        self.index = index
+        self._marks = {phase: call_code(index, phase) for phase in
+                       (INSTANTIATE, INITIALIZE, SET, STEP, GET, EVALUATE, STATE, TEARDOWN)}
+        self._mark_step, self._mark_get, self._mark_evaluate = self._marks[STEP], self._marks[GET], self._marks[EVALUATE]
+
     def _log(self, status, message) -> None:
         text = message.decode("utf-8", "replace") if message else ""
         self.log_lines.append(f"[{self.STATUS.get(status, status)}] {text}")
+        if self.log_file is not None:  # kept should the FMU take the process down
+            self.log_file.write(f"{self.index} [{self.STATUS.get(status, status)}] {text}\n")
+            self.log_file.flush()
 
     def _instantiate(self, md) -> None:
         from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
@@ -313,6 +328,7 @@ class FMUSlave(Component):
                     start_time)
 
     def set_value(self, name, value, time):
+        CALLS.call.value = self._marks[SET]
         self._set_any(name, value, time)
 
     # -- the hot loop --
@@ -334,11 +350,13 @@ class FMUSlave(Component):
             self._push_inputs(f"{self._prefix}Set* of the inputs", time)
 
     def evaluate(self, time):
+        CALLS.call.value = self._mark_evaluate
         self._push_inputs_fast(time)
         self._now = time
         self.read_outputs()
 
     def do_step(self, time, step):
+        CALLS.call.value = self._mark_step
         self._push_inputs_fast(time)
         status = self._do_step_function(self.instance, time, step, 1)
         if status > 1:
@@ -359,12 +377,14 @@ class FMUSlave(Component):
         self._failed(status, f"{self._prefix}DoStep({time:.9g}, {step:g})", time)
 
     def read_outputs(self):
+        CALLS.call.value = self._mark_get
         for get in self._output_gets:
             status = get()
             if status > 1:
                 self._failed(status, f"{self._prefix}Get* of the outputs", self._now)
 
     def record(self):
+        CALLS.call.value = self._mark_get
         for get in self._record_gets:
             status = get()
             if status > 1:
@@ -378,10 +398,12 @@ class FMUSlave(Component):
         """fmi2GetFMUstate into the one state this slave keeps (overwritten in place after the first)."""
         if self._saved is None:
             self._saved = ctypes.c_void_p()
+        CALLS.call.value = self._marks[STATE]
         self._check(self.function(f"{self._prefix}Get{self._state_word}")(self.instance, ctypes.byref(self._saved)),
                     f"{self._prefix}Get{self._state_word}", self._now)
 
     def restore_state(self, time: float) -> None:
+        CALLS.call.value = self._marks[STATE]
         self._check(self.function(f"{self._prefix}Set{self._state_word}")(self.instance, self._saved),
                     f"{self._prefix}Set{self._state_word}", time)
         self._now = time
@@ -407,6 +429,7 @@ class FMUSlave(Component):
         self.log_lines.clear()
 
     def _teardown_call(self, what: str) -> None:
+        CALLS.call.value = self._marks[TEARDOWN]
         status = self.function(f"{self._prefix}{what}")(self.instance)
         if status > 1:  # kept as a problem of the run, which keeps its results
             self.problems.append(f"{self.name}: {self._prefix}{what} returned {self.STATUS.get(status, status)}"
@@ -432,6 +455,7 @@ class FMUSlave(Component):
                 self._teardown_call("Terminate")
             if self.state != "fatal":  # after fatal no function may be called, not even FreeInstance
                 # fmpy's freeInstance also unloads the library: this object must not be used again
+                CALLS.call.value = self._marks[TEARDOWN]
                 self._fmu.freeInstance()
         finally:
             self.state = "freed"
@@ -478,6 +502,7 @@ class FMI3Slave(FMUSlave):
                                                                  stop_time), "fmi3EnterInitializationMode", start_time)
 
     def do_step(self, time, step):
+        CALLS.call.value = self._mark_step
         self._push_inputs_fast(time)
         status = self._do_step_function(self.instance, time, step, True, *self._step_flags)
         if status > 1:
@@ -489,9 +514,10 @@ class FMI3Slave(FMUSlave):
         self._now = time + step
 
 
-def make_slave(name: str, model: ModelDescription) -> FMUSlave:
-    """The slave of an FMU's model description: FMI 2.0 or FMI 3.0."""
-    return (FMI3Slave if model.fmi_version == "3.0" else FMUSlave)(name, model)
+def make_slave(name: str, model: ModelDescription, index: int = 0) -> FMUSlave:
+    """The slave of an FMU's model description: FMI 2.0 or FMI 3.0; `index`: its place in the
+    system structure (marked in its calls)."""
+    return (FMI3Slave if model.fmi_version == "3.0" else FMUSlave)(name, model, index)
 
 
 class SlaveCache:
@@ -502,17 +528,18 @@ class SlaveCache:
     def __init__(self):
         self._slaves: dict[tuple[str, str], FMUSlave] = {}
 
-    def get(self, name: str, model: ModelDescription) -> FMUSlave:
+    def get(self, name: str, model: ModelDescription, index: int = 0) -> FMUSlave:
         key = (str(Path(model.path).resolve()), name)
         slave = self._slaves.get(key)
         if slave is not None and slave.state in ("error", "fatal", "freed"):  # a failed instance is never reused
             slave.free()
             slave = None
         if slave is None:
-            slave = make_slave(name, model)
+            slave = make_slave(name, model, index)
             slave.keep_open = True
             self._slaves[key] = slave
         else:
+            slave.mark(index)
             slave.reset()
         return slave
 

@@ -24,21 +24,21 @@ import warnings
 from dataclasses import replace
 from pathlib import Path
 
-from .checks import join, nearest, value_problem
+from .checks import Checker, connection_problem, join, named_tables, nearest, value_problem
 from .descriptions import NUMERIC_KINDS, DescriptionError, ModelDescription, VariableSpec, describe_block, read_fmu
 from .dependencies import feedthrough_plan, stepping_order
-from .scenario import Scenario, ScenarioWarning, read
-from .system import (AnalysisSpec, ComponentSpec, Connection, Event, OutputSpec, Settings,  # noqa: F401 (re-exported)
-                     SystemStructure)
-from .units import same_dimension
+from .scenario import Scenario, ScenarioWarning, fmu_scenario, read
+from .system import (AnalysisSpec, Bound, ComponentSpec, Connection, Event, OutputSpec,  # noqa: F401 (re-exported)
+                     Settings, SystemStructure)
 
 TOP_KEYS = {"title", "description", "connections", "simulation", "components", "reference", "events",
-            "record", "output", "analysis", "ssp"}
+            "record", "output", "analysis", "bounds", "ssp"}
 SIMULATION_KEYS = {"start", "stop", "step", "algorithm", "extrapolation", "order", "feedthrough"}
 FEEDTHROUGH = ("evaluate", "delayed")  # FMUs' direct feed-through evaluated at communication points, or not
 COMPONENT_KEYS = {"fmu", "block", "parameters", "step_multiple"}
 EVENT_KEYS = {"time", "when", "delay", "locate", "set", "value"}
-RECORD_KEYS = {"variables", "decimation"}
+RECORD_KEYS = {"variables", "decimation", "sample_period"}
+TIME_RESOLUTION = 1e3  # a macro step spans at least this many float64 spacings of the run's times
 OUTPUT_KEYS = {"folder", "format"}
 ANALYSIS_KEYS = {"kind", "signals"}
 ALGORITHMS = ("jacobi", "gauss-seidel")
@@ -46,26 +46,10 @@ FORMATS = ("parquet", "csv")
 REFERENCE_COMPONENT = "reference"
 
 
-def connection_problem(left: str, src: VariableSpec, right: str, dst: VariableSpec,
-                       unit_definitions: dict | None = None) -> str | None:
-    """What forbids connecting output `src` to input `dst`, or None: the kinds must agree (Real to
-    Real — Float32 and Float64 alike —, integers to integers, Boolean, String, Binary, an Enumeration
-    to one of the same type), and Real units must measure the same quantity unless one declares none."""
-    if src.kind != dst.kind:
-        return (f"type mismatch: {left} is {src.type}, {right} is {dst.type}; a connection joins variables of one "
-                "kind (Real, integer, Boolean, String, Enumeration)")
-    if src.kind == "integer" and src.type != dst.type:
-        from .checks import INTEGER_BOUNDS
-
-        (low, high), (target_low, target_high) = INTEGER_BOUNDS[src.type], INTEGER_BOUNDS[dst.type]
-        if low < target_low or high > target_high:
-            return (f"{left} is an {src.type}, {right} an {dst.type}: a value of the first may not fit the second "
-                    "(an integer connection may widen, not narrow)")
-    if src.kind == "enumeration" and src.declared_type != dst.declared_type:
-        return f"type mismatch: {left} is the enumeration {src.declared_type}, {right} is {dst.declared_type}"
-    if src.kind == "real" and src.unit and dst.unit and not same_dimension(src.unit, dst.unit, unit_definitions):
-        return f"unit mismatch: {left} is in [{src.unit}], {right} in [{dst.unit}]"
-    return None
+def whole_steps(period: float, step: float) -> int | None:
+    """`period` [s] as a whole number (at least 1) of macro steps of `step` [s]; None when it is not one."""
+    steps = round(period / step)
+    return steps if steps >= 1 and abs(steps * step - period) <= 1e-9 * period else None
 
 
 # ---- loading -------------------------------------------------------------------------------------
@@ -79,31 +63,6 @@ def load(source: str | Path | dict | Scenario, overrides: dict | None = None) ->
         source = fmu_scenario(source)
     scenario = read(source, overrides)
     return _Loader(scenario).structure()
-
-
-def fmu_scenario(path: str | Path) -> Scenario:
-    """One FMU as a scenario of its own (``cosim run model.fmu``, as ``fmpy simulate`` does): the
-    component named by its model identifier, on its DefaultExperiment; where that gives no stop
-    time 1 s, and no step size 1/500 of the run (fmpy's defaults); a step that does not divide the
-    run is shortened to the nearest one that does. Its inputs keep their start values."""
-    from .checks import ScenarioError
-
-    path = Path(path).resolve()
-    try:
-        model = read_fmu(path)
-    except DescriptionError as exc:
-        raise ScenarioError(path, "fmu", f"cannot load FMU: {exc}") from None
-    data = {"title": path.stem, "components": {model.name: {"fmu": str(path)}}, "simulation": {}}
-    experiment = model.default_experiment
-    start = experiment.start or 0.0
-    stop = experiment.stop if experiment.stop is not None and experiment.stop > start else start + 1.0
-    step = experiment.step if experiment.step is not None and experiment.step > 0 else (stop - start) / 500
-    steps = math.ceil((stop - start) / step - 1e-9)  # a step that does not divide the run is shortened to
-    data["simulation"] = {"start": start, "stop": stop, "step": (stop - start) / steps}  # one that does
-    text = "\n".join([f'title = "{path.stem}"', "", "[simulation]",
-                      *[f"{key} = {value!r}" for key, value in data["simulation"].items()], "",
-                      f"[components.{model.name}]", f'fmu = "{path}"', ""])
-    return Scenario(data=data, path=path, text=text, overrides={}, original=data)
 
 
 class _Loader:
@@ -120,9 +79,15 @@ class _Loader:
     def structure(self) -> SystemStructure:
         check, data = self.check, self.scenario.data
         check.table(data, "", "a scenario", TOP_KEYS)
+        for key in ("title", "description"):
+            if key in data:
+                check.string(data[key], key, "a quoted string")
         components = self.components(data)
         settings, n_steps = self.settings(data.get("simulation", {}), components)
         self.check_step_multiples(components, n_steps)
+        self.check_sample_periods(components, settings)
+        if REFERENCE_COMPONENT in components and "reference" in data:
+            self.check_profile(components[REFERENCE_COMPONENT], settings)
         connections, driven = self.connections(data, components)
         for comp in components.values():
             for var, spec in comp.variables.items():
@@ -130,7 +95,7 @@ class _Loader:
                 if spec.causality == "input" and ref not in driven and var not in comp.start_values:
                     self.warn(f"input {ref} is not connected: it keeps its start value {spec.start}")
         events = self.events(data.get("events", []), components, driven, settings)
-        recorded, decimation = self.recording(data.get("record", {}), components)
+        recorded, decimation = self.recording(data.get("record", {}), components, settings, n_steps)
         # a condition reads recorded values: what a condition reads is recorded
         recorded += [ref for ev in events if ev.condition is not None for ref in ev.condition.references
                      if ref not in recorded]
@@ -151,7 +116,8 @@ class _Loader:
             scenario=self.scenario, components=components, connections=connections, settings=settings,
             n_steps=n_steps, events=events, recorded=recorded, output=output,
             analysis=AnalysisSpec(), feedthrough_order=ft_order, order=order, warnings=self.problems,
-            algebraic_loops=loops, notes=self.notes)
+            algebraic_loops=loops, notes=self.notes, bounds=self.bounds(data.get("bounds", {}), components, recorded,
+                                                                        connections))
         structure.analysis = self.analysis(data.get("analysis", {}), structure)
         unrecorded = [f"{name} ({ref})" for name, ref in structure.analysis.signals.items() if ref not in recorded
                       and structure.variable(ref).causality != "parameter"]
@@ -189,13 +155,18 @@ class _Loader:
         start, stop, step = values["start"], values["stop"], values["step"]
         if stop <= start:
             raise check.error("simulation.stop", f"stop ({stop}) must be after start ({start})")
+        latest = max(abs(start), abs(stop))
+        if step < TIME_RESOLUTION * math.ulp(latest):  # t0 + k H would not tell the steps apart
+            raise check.error("simulation.step", f"a macro step of {step:g} s is too short for times up to "
+                              f"{latest:g} s, where float64 times lie {math.ulp(latest):g} s apart: the step must span "
+                              f"at least {TIME_RESOLUTION:g} of those (shorten the run or lengthen the step)")
         n_steps = round((stop - start) / step)
         if n_steps < 1 or abs(n_steps * step - (stop - start)) > 1e-9 * max(1, n_steps) * step:
             raise check.error("simulation.stop", f"stop - start = {stop - start:g} s must be a whole number of "
                               f"macro steps of {step:g} s")
         algorithm = check.choice(sim.get("algorithm", "gauss-seidel"), ALGORITHMS, "simulation.algorithm")
         extrapolation = sim.get("extrapolation", 0)
-        if extrapolation not in (0, 1, 2) or isinstance(extrapolation, bool):
+        if extrapolation not in (0, 1, 2) or type(extrapolation) is not int:  # not 1.0, not true
             raise check.error("simulation.extrapolation", f"expected 0 (hold), 1 (linear) or 2 (quadratic), got "
                               f"{extrapolation!r}")
         feedthrough = check.choice(sim.get("feedthrough", "evaluate"), FEEDTHROUGH, "simulation.feedthrough")
@@ -283,6 +254,28 @@ class _Loader:
                                        f"not a whole number of {comp.name}'s steps of {comp.step_multiple}: its last "
                                        "step would end after the stop time")
 
+    def check_sample_periods(self, components, settings: Settings) -> None:
+        """A block is sampled on the macro-step grid: its sample_period [s] is 0 (every macro step) or a
+        whole number of macro steps."""
+        for comp in components.values():
+            spec = comp.variables.get("sample_period")
+            if comp.kind != "block" or spec is None:
+                continue
+            period = comp.start_values.get("sample_period", spec.start) or 0.0
+            if period and whole_steps(period, settings.step) is None:
+                raise self.check.error(f"components.{comp.name}.parameters.sample_period",
+                                       f"{period:g} s is not a whole number of macro steps of {settings.step:g} s "
+                                       "(0 samples every macro step)")
+
+    def check_profile(self, source: ComponentSpec, settings: Settings) -> None:
+        """The reference profile stays finite over the run (a ramp's slope times the run's length may
+        not): its kinds are linear or held between their points, so the run's ends decide."""
+        for time in (settings.start, settings.stop):
+            value = source.profile(time)
+            if not math.isfinite(value):
+                raise self.check.error("reference", f"the profile reaches {value} at t = {time:g} s: its values "
+                                       "must stay finite over the run", line_key="reference")
+
     def fmu(self, name: str, spec) -> ModelDescription:
         from .fmu_build import BuildError, ensure_built, model_identifiers
 
@@ -356,9 +349,9 @@ class _Loader:
             return dict(spec.items)[value]
         return value
 
-    def variable(self, components, ref, key: str, needle=None, line_key=None) -> tuple[ComponentSpec, str]:
-        """Split 'component.variable' and check both exist."""
-        check = self.check
+    def variable(self, components, ref, key: str, needle=None, line_key=None, check=None) -> tuple[ComponentSpec, str]:
+        """Split 'component.variable' and check both exist (errors by `check`, default the file's)."""
+        check = check or self.check
         if not isinstance(ref, str) or "." not in ref:
             raise check.error(key, f"expected 'component.variable', got {ref!r}", needle, line_key)
         name, var = ref.split(".", 1)
@@ -476,22 +469,9 @@ class _Loader:
         return Event(math.nan, name, var, value, -1, condition=condition, delay=float(delay), locate=locate)
 
     def check_locatable(self, key: str, components, delay: float) -> None:
-        """Locating a condition inside a macro step rolls every component back to the step's start and
-        steps it again with shorter steps: each must save and restore its state and take any step."""
-        why = []
-        for comp in components.values():
-            if comp.kind != "fmu":
-                why.append(f"{comp.name} is a Python block (its state cannot be rolled back)")
-            elif not comp.model.can_get_and_set_state:
-                why.append(f"{comp.name} cannot save and restore its state (canGetAndSetFMUstate is false)")
-            elif not comp.model.can_handle_variable_step:
-                why.append(f"{comp.name} takes only its fixed step (canHandleVariableCommunicationStepSize is false)")
-            elif comp.step_multiple != 1:
-                why.append(f"{comp.name} steps at a multiple of the macro step")
-        if delay:
-            why.append("a located event has no delay")
-        if self.extrapolation:
-            why.append("the steps taken again hold their inputs: no extrapolation")
+        from .conditions import locate_problems
+
+        why = locate_problems(components.values(), delay, self.extrapolation)
         if why:
             raise self.check.error(f"{key}.locate", "cannot locate the condition inside a macro step: "
                                    + "; ".join(why) + " (without 'locate' it is applied at the boundary where "
@@ -499,10 +479,23 @@ class _Loader:
 
     # -- [record], [output], [analysis]
 
-    def recording(self, record, components) -> tuple[list[str], int]:
+    def recording(self, record, components, settings: Settings, n_steps: int) -> tuple[list[str], int]:
         check = self.check
         check.table(record, "record", "[record]", RECORD_KEYS)
-        decimation = check.number(record.get("decimation", 1), "record.decimation", positive=True, integer=True)
+        if "sample_period" in record:  # [s]: the decimation as a time
+            if "decimation" in record:
+                raise check.error("record.sample_period", "give either 'decimation' (every n-th macro step) or "
+                                  "'sample_period' [s], not both")
+            period = check.number(record["sample_period"], "record.sample_period", positive=True)
+            decimation = whole_steps(period, settings.step)
+            if decimation is None:
+                raise check.error("record.sample_period", f"{period:g} s is not a whole number of macro steps of "
+                                  f"{settings.step:g} s")
+        else:
+            decimation = check.number(record.get("decimation", 1), "record.decimation", positive=True, integer=True)
+        if decimation > n_steps:
+            self.warn(f"[record]: a decimation of {decimation} macro steps exceeds the run's {n_steps}: only the "
+                      "first row is recorded")
         if "variables" not in record:
             return [f"{c.name}.{v}" for c in components.values() for v in c.model.default_recorded()], int(decimation)
         patterns = record["variables"]
@@ -529,8 +522,8 @@ class _Loader:
         if fmt not in FORMATS:
             raise check.error("output.format", f"expected 'parquet' or 'csv', got {fmt!r}")
         folder = output.get("folder")
-        if folder is not None:
-            check.string(folder, "output.folder", "a folder path")
+        if folder is not None and not (isinstance(folder, str) and folder.strip()):
+            raise check.error("output.folder", f"expected a folder path, got {folder!r}")
         return OutputSpec(Path(folder) if folder is not None else None, fmt)
 
     def analysis(self, table, structure: SystemStructure) -> AnalysisSpec:
@@ -563,3 +556,43 @@ class _Loader:
                               f"('component.variable'); the defaults {[cls.SIGNALS[m].defaults for m in missing]} "
                               "are not in this scenario", line_key="analysis")
         return AnalysisSpec(kind, signals)
+
+    # -- [bounds]
+
+    def bounds(self, table, components, recorded, connections) -> dict[str, Bound]:
+        """The plausibility bounds: every FMU output (Real or integer) that declares a min or max, and the
+        scenario's [bounds], 'component.variable' = { min = ..., max = ... } (either optional); where both
+        bound a variable, the tighter of each side holds (an output outside its declared range is wrong
+        whatever the scenario says)."""
+        bounds: dict[str, Bound] = {ref: bound for comp in components.values()
+                                    for ref, bound in comp.declared_bounds().items()}
+        self.check.table(table, "bounds", "[bounds]: 'component.variable' = { min = ..., max = ... }")
+        written = named_tables(self.scenario.original.get("bounds", {}))
+        read = set(recorded) | {f"{c.source}.{c.source_var}" for c in connections}  # what a run sees
+        for ref, entry in named_tables(table).items():
+            key, in_file = join("bounds", ref), written.get(ref) == entry
+            check = self.check if in_file else Checker(self.scenario.path, "")  # an override has no line
+            comp, var = self.variable(components, ref, key, needle=ref, check=check)
+            spec, ref = comp.variables[var], f"{comp.name}.{var}"
+            if spec.kind not in Bound.KINDS:
+                raise check.error(key, f"{ref} is a {spec.type}: a bound is for a Real or integer variable", ref)
+            if spec.causality not in ("output", "local", "input"):
+                raise check.error(key, f"{ref} is a {spec.causality}: its value is range-checked where it is set; "
+                                  "a bound is for an output, local or input, which change during the run", ref)
+            low, high = check.interval(entry, key, "a bound", needle=ref)
+            origin = (f"set by the override of bounds.{ref}" if not in_file else
+                      f"set in {self.scenario.path} [bounds], line {check.line(key, ref)}" if self.scenario.path
+                      else "set in the scenario's [bounds]")
+            declared = bounds.get(ref)
+            if declared is not None:
+                if low > declared.high or high < declared.low:
+                    raise check.error(key, f"[{low:g}, {high:g}] does not overlap the range {declared}", ref)
+                sides = [origin if mine else declared.origin for mine in (low >= declared.low, high <= declared.high)]
+                low, high = max(low, declared.low), min(high, declared.high)
+                origin = "; ".join(dict.fromkeys(sides))
+            bounds[ref] = Bound(low, high, origin)
+            if ref not in read:
+                self.warn(f"bounds.{ref}: {ref} is neither recorded nor a connected output, so no run reads it: "
+                          "its bound is not checked (record it)")
+        return bounds
+

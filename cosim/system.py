@@ -5,12 +5,14 @@ reads a scenario into one; an :class:`~cosim.master.Execution` runs it."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from .dependencies import AlgebraicLoop
 from .descriptions import ModelDescription, VariableSpec
 from .scenario import Scenario
+
 
 @dataclass(frozen=True)
 class Connection:
@@ -79,6 +81,36 @@ class ComponentSpec:
     def kind(self) -> str:
         return self.model.kind
 
+    def declared_bounds(self) -> dict[str, "Bound"]:
+        """'name.output' -> the Bound of every Real or integer output of an FMU that declares a min or max."""
+        if self.kind != "fmu":
+            return {}
+        return {f"{self.name}.{var}": Bound(-math.inf if spec.min is None else spec.min,
+                                            math.inf if spec.max is None else spec.max,
+                                            f"declared by {self.model.path.name}")
+                for var, spec in self.variables.items()
+                if spec.causality == "output" and spec.kind in Bound.KINDS
+                and (spec.min is not None or spec.max is not None)}
+
+
+@dataclass(frozen=True)
+class Bound:
+    """A plausibility bound of one variable: a value outside [low, high] (in the variable's unit) ends a
+    run as failed. `origin` says who claims it, e.g. "declared by SpringDamper.fmu" or "set in
+    scenarios/x.toml [bounds], line 12"."""
+
+    low: float = -math.inf  # -inf: none
+    high: float = math.inf  # +inf: none
+    origin: str = ""
+
+    KINDS = ("real", "integer")  # the variable kinds a bound can hold (NaN lies in no bound)
+
+    def __contains__(self, value) -> bool:
+        return self.low <= value <= self.high
+
+    def __str__(self):
+        return f"[{self.low:g}, {self.high:g}] ({self.origin})"
+
 
 @dataclass(frozen=True)
 class OutputSpec:
@@ -112,6 +144,9 @@ class SystemStructure:
     warnings: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)  # kept in metadata.json: where the settings came from, ...
     algebraic_loops: list[AlgebraicLoop] = field(default_factory=list)  # solved at communication points
+    # 'component.variable' -> its plausibility bound: every FMU output (Real or integer) that declares a
+    # min or max, and every bound of the scenario's [bounds] table (the tighter where both give one)
+    bounds: dict[str, Bound] = field(default_factory=dict)
 
     @property
     def name(self) -> str:

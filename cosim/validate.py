@@ -39,7 +39,7 @@ def validate(path: str | Path) -> list[str]:
     start, step = scenario.data["simulation"]["start"], scenario.data["simulation"]["step"]
     steps = max(1, min(100, round(SHORT_RUN / step), round((scenario.data["simulation"]["stop"] - start) / step)))
     try:
-        result = run(scenario, {"simulation.stop": start + steps * step}, write_files=False)
+        result = run(scenario, {"simulation.stop": start + steps * step}, write_files=False, isolate=True)
     except RunFailed as exc:
         return [f"a {steps * step:g} s co-simulation failed: {exc}"]
     except ScenarioError as exc:

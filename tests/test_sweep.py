@@ -117,7 +117,7 @@ def test_worker_cache_loads_each_fmu_once(tmp_path):
     spec = sweep_module.load_spec(write_spec(tmp_path, GRID))
     from cosim.sweep.session import task_of
 
-    tasks = [task_of(r, str(spec.scenario)) for r in spec.runs()[:2]]
+    tasks = [{**task_of(r, str(spec.scenario)), "isolate": False} for r in spec.runs()[:2]]  # not in a child
     sweep_module.execute(tasks[0])
     cache = sweep_module.worker_cache()
     slaves = dict(cache._slaves)
@@ -250,13 +250,13 @@ def test_failing_runs_are_recorded_and_the_others_complete(tmp_path, faulty_scen
         folder = tmp_path / executor
         result = cosim.sweep(spec_path, executor, workers=2, folder=folder, progress=False)
         summary = result.summary
-        assert list(summary.status) == ["ok", "failed", "ok", "error"], executor
+        assert list(summary.status) == ["ok", "failed", "ok", "failed"], executor
         failed, error = summary.iloc[1], summary.iloc[3]
         assert "component 'gear' failed at t = 0.5" in failed.error and failed.success == 0.0
-        assert "RuntimeError: BadTorque refuses a negative torque" in error.error
+        # a Python block's exception fails its run like an FMU's error: the block named, the rows kept
+        assert "component 'bad' failed at t = 0 s with a Python exception (RuntimeError): BadTorque refuses " \
+               "a negative torque" in error.error
         assert result.frame(failed.run_id).index[-1] == pytest.approx(0.5)  # the rows before the failure
-        with pytest.raises(KeyError, match="status error"):
-            result.frame(error.run_id)
         assert summary.iloc[[0, 2]].error.tolist() == ["", ""]
     # the command line: exit code 1 when some runs failed, and a resume retries nothing by default
     code = sweep_module.cli.main([str(spec_path), "-o", str(tmp_path / "serial"), "--executor", "serial", "--resume",

@@ -44,12 +44,14 @@ points of a Latin hypercube (scipy.stats.qmc) over the same ranges. Every design
 ``replicates`` times, in every variant. Every name and every point's values are checked against the
 scenario's system structure when the spec is loaded.
 
-Every run has a stable id: a hash of its parameter values, replicate, seed and variant. The folder is
-described in :mod:`cosim.sweep.store`. ``resume=True`` (``--resume``) runs only the design's
-unfinished runs: nothing finished is recomputed and nothing is lost after Ctrl-C or ``kill -9``. A
-run that fails — :class:`~cosim.runner.RunFailed` (status ``failed``, with the rows before the
-failure) or any exception for just that run (status ``error``) — is recorded with its error text and
-the others go on.
+Every run has a stable id: a hash of everything that determines it (the scenario's content, the
+overrides, the parameter values, replicate, seed and variant; :func:`~cosim.sweep.spec.run_id`). One
+session at a time holds a folder's lock. The folder is described in :mod:`cosim.sweep.store`.
+``resume=True`` (``--resume``) runs only the design's unfinished runs: nothing finished is
+recomputed and nothing is lost after Ctrl-C or ``kill -9``. A run that fails —
+:class:`~cosim.runner.RunFailed` (status ``failed``, with the rows before the failure) or any
+exception for just that run (status ``error``) — is recorded with its error text and the others go
+on.
 
 Executors: ``serial`` (in-process), ``pool`` (a process pool, default all cores), ``dask`` (a Dask
 ``LocalCluster`` — ``address=None`` or ``"local"`` — or an existing scheduler ``"tcp://host:port"``

@@ -21,7 +21,10 @@ class Serial:
 
     def map_unordered(self, tasks):
         for task in tasks:
-            yield execute(task, self.cache)
+            out = execute(task, self.cache)
+            if out["row"]["status"] == "interrupted":  # Ctrl-C reached the run's process: the sweep stops
+                raise KeyboardInterrupt
+            yield out
 
     def close(self, interrupted=False):
         self.cache.close()
@@ -121,15 +124,16 @@ def wrap_executor(executor, workers, futures_wait=None):
 def dask(address, workers: int | None):
     import logging
     import shutil
-    import tempfile
 
     from distributed import Client, LocalCluster, wait
+
+    from ..scratch import new_dir
 
     cluster, scratch = None, None
     if isinstance(address, Client):
         client, own = address, False
     elif address in (None, "", "local"):
-        scratch = tempfile.mkdtemp(prefix="cosim-dask-")  # the workers' scratch space, removed at the end
+        scratch = str(new_dir("dask"))  # the workers' scratch space, removed at the end
         cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
                                dashboard_address=None, silence_logs=logging.ERROR, local_directory=scratch)
         client, own = Client(cluster), True

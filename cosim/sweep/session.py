@@ -11,8 +11,8 @@ from . import executors
 from .progress import Progress
 from .result import SweepError, SweepResult
 from .spec import Run, SweepSpec, load_spec
-from .store import (MANIFEST_FILE, RUNS_DIR, SUMMARY_CSV, SUMMARY_FILE, SummaryWriter, atomic_write, frame_file,
-                    json_default, read_rows, summary_frame)
+from .store import (MANIFEST_FILE, RUN_IDS, RUNS_DIR, SUMMARY_CSV, SUMMARY_FILE, FolderLock, SummaryWriter,
+                    atomic_write, frame_file, json_default, read_rows, summary_frame)
 from .store import manifest as make_manifest
 
 EXECUTORS = ("serial", "pool", "dask")
@@ -39,102 +39,110 @@ def sweep(spec: str | Path | dict | SweepSpec, executor="pool", *, workers: int 
     deletes its summary and frames first).
     progress: "auto" (a bar on a terminal, else log lines), "bar", "log", False, or a callable
     progress(done, total, row).
-    On Ctrl-C the runs finished so far are kept (the runs in flight are finished first on a pool)
-    and KeyboardInterrupt is raised again."""
+    The session locks the folder (:class:`~cosim.sweep.store.FolderLock`): a second session on it
+    raises SweepError at once. On Ctrl-C the runs finished so far are kept (the runs in flight are
+    finished first on a pool) and KeyboardInterrupt is raised again."""
     if not isinstance(spec, SweepSpec):
         spec = load_spec(spec)
     folder = Path(folder) if folder is not None else (spec.folder or Path("results") / f"sweep_{spec.name}")
+    if isinstance(executor, str) and executor not in EXECUTORS:
+        raise ValueError(f"executor: expected one of {list(EXECUTORS)} or an executor object, got {executor!r}")
     runs = spec.runs()
     total = len(runs)
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / RUNS_DIR).mkdir(exist_ok=True)
-    manifest_path = folder / MANIFEST_FILE
-    rows = read_rows(folder)
-    if rows and not (resume or overwrite):
-        raise SweepError(f"{folder} already holds {len(rows)} runs of a sweep: pass resume=True (--resume) to "
-                         "continue it, or overwrite=True (--overwrite) to start again")
-    if overwrite:
-        for path in [folder / SUMMARY_FILE, folder / SUMMARY_CSV, *(folder / RUNS_DIR).glob("*.parquet")]:
-            path.unlink(missing_ok=True)
-        rows = []
-    manifest = make_manifest(spec, total)
-    if rows and manifest_path.is_file():
-        old = json.loads(manifest_path.read_text())
-        if old.get("fingerprint") != manifest["fingerprint"]:
-            raise SweepError(f"{folder} holds a sweep of a different scenario, overrides, links or seed parameter "
-                             f"({old.get('scenario_file')}): its runs would not be comparable; use another folder "
-                             "or --overwrite")
-    atomic_write(manifest_path, json.dumps(manifest, indent=2, default=json_default).encode())
+    with FolderLock(folder, f"sweeping {spec.path or spec.title or spec.name}"):  # the whole session, Ctrl-C too
+        (folder / RUNS_DIR).mkdir(exist_ok=True)
+        manifest_path = folder / MANIFEST_FILE
+        rows = read_rows(folder)
+        if rows and not (resume or overwrite):
+            raise SweepError(f"{folder} already holds {len(rows)} runs of a sweep: pass resume=True (--resume) to "
+                             "continue it, or overwrite=True (--overwrite) to start again")
+        if overwrite:
+            for path in [folder / SUMMARY_FILE, folder / SUMMARY_CSV, *(folder / RUNS_DIR).glob("*.parquet")]:
+                path.unlink(missing_ok=True)
+            rows = []
+        manifest = make_manifest(spec, total)
+        if rows and manifest_path.is_file():
+            old = json.loads(manifest_path.read_text())
+            if old.get("run_ids") != RUN_IDS:
+                raise SweepError(f"{folder} holds a sweep written by an earlier cosim, whose run ids do not cover the "
+                                 "scenario's content and overrides: its runs cannot be matched; use another folder "
+                                 "or --overwrite")
+            if old.get("fingerprint") != manifest["fingerprint"]:
+                raise SweepError(f"{folder} holds a sweep of a different scenario (its text, FMUs or CSV profile), "
+                                 f"overrides, links or seed parameter ({old.get('scenario_file')}): its runs would not "
+                                 "be comparable; use another folder or --overwrite")
+        atomic_write(manifest_path, json.dumps(manifest, indent=2, default=json_default).encode())
 
-    finished = {r["run_id"] for r in rows if not (retry_failed and r.get("status") != "ok")}
-    todo = [r for r in runs if r.run_id not in finished]
-    design_ids = {r.run_id for r in runs}
-    initial = sum(1 for i in finished if i in design_ids)
-    scenario_path = str(spec.scenario)
-    tasks = (task_of(r, scenario_path, spec.analysis.get("outcome")) for r in todo)
+        finished = {r["run_id"] for r in rows if not (retry_failed and r.get("status") != "ok")}
+        todo = [r for r in runs if r.run_id not in finished]
+        design_ids = {r.run_id for r in runs}
+        initial = sum(1 for i in finished if i in design_ids)
+        scenario_path = str(spec.scenario)
+        tasks = (task_of(r, scenario_path, spec.analysis.get("outcome")) for r in todo)
 
-    if todo:  # build stale FMUs once here, not in every worker at once
-        from ..fmu_build import ensure_built
+        if todo:  # build stale FMUs once here, not in every worker at once
+            from ..fmu_build import ensure_built
 
-        ensure_built()
-    if isinstance(executor, str) and executor not in EXECUTORS:
-        raise ValueError(f"executor: expected one of {list(EXECUTORS)} or an executor object, got {executor!r}")
-    bar = Progress(progress if progress not in (None, False, True) else ("auto" if progress else "off"),
-                   total, initial)
-    computed: list[str] = []
-    interrupted = False
-    backend = None
-    writer = SummaryWriter(folder)
+            ensure_built()
+        bar = Progress(progress if progress not in (None, False, True) else ("auto" if progress else "off"),
+                       total, initial)
+        computed: list[str] = []
+        interrupted = False
+        backend = None
+        writer = SummaryWriter(folder)
 
-    def record(out: dict):
-        row = out["row"]
-        row["frame_file"] = ""
-        if out["frame"] is not None:
-            atomic_write(frame_file(folder, row["run_id"]), out["frame"])
-            row["frame_file"] = f"{RUNS_DIR}/{row['run_id']}.parquet"
-        writer.append(row)
-        computed.append(row["run_id"])
-        bar.update(row)
+        def record(out: dict):
+            row = out["row"]
+            if row.get("status") == "interrupted":  # no result: left for a resume to run again
+                return
+            row["frame_file"] = ""
+            if out["frame"] is not None:
+                atomic_write(frame_file(folder, row["run_id"]), out["frame"])
+                row["frame_file"] = f"{RUNS_DIR}/{row['run_id']}.parquet"
+            writer.append(row)
+            computed.append(row["run_id"])
+            bar.update(row)
 
-    try:
-        if not todo or executor == "serial":
-            backend = executors.Serial()
-        elif executor == "pool":
-            backend, n = executors.pool(workers, mp_context)
-            bar.log(f"process pool of {n} workers")
-        elif executor == "dask":
-            try:
-                backend, n = executors.dask(address, workers)
-            except OSError as exc:  # no scheduler there (distributed raises OSError on a timeout)
-                raise SweepError(f"cannot reach the Dask scheduler at {address}: {exc}") from exc
-            bar.log(f"Dask: {n} worker threads ({address or 'LocalCluster'})")
-        elif type(executor).__module__.startswith("distributed"):
-            backend, n = executors.dask(executor, workers)
-        else:
-            backend = executors.wrap_executor(executor, workers)
-        for out in backend.map_unordered(tasks):
-            record(out)
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
         try:
-            if backend is not None:
-                pending = getattr(backend, "pending", {})
-                backend.close(interrupted)
-                for future, _ in list(pending.items()):  # finished while shutting down: keep them
-                    try:
-                        if future.done() and not future.cancelled():
-                            record(future.result())
-                    except BaseException:
-                        pass
+            if not todo or executor == "serial":
+                backend = executors.Serial()
+            elif executor == "pool":
+                backend, n = executors.pool(workers, mp_context)
+                bar.log(f"process pool of {n} workers")
+            elif executor == "dask":
+                try:
+                    backend, n = executors.dask(address, workers)
+                except OSError as exc:  # no scheduler there (distributed raises OSError on a timeout)
+                    raise SweepError(f"cannot reach the Dask scheduler at {address}: {exc}") from exc
+                bar.log(f"Dask: {n} worker threads ({address or 'LocalCluster'})")
+            elif type(executor).__module__.startswith("distributed"):
+                backend, n = executors.dask(executor, workers)
+            else:
+                backend = executors.wrap_executor(executor, workers)
+            for out in backend.map_unordered(tasks):
+                record(out)
+        except KeyboardInterrupt:
+            interrupted = True
         finally:
-            writer.close()
-            bar.close()
-            rows = read_rows(folder)
-            atomic_write(folder / SUMMARY_CSV, summary_frame(rows, manifest).to_csv(index=False).encode())
-    result = SweepResult(folder, computed=computed, total=total, interrupted=interrupted)
-    if interrupted:
-        print(f"[sweep] interrupted: {len(result)} of {total} runs are in {folder}; continue with --resume",
-              file=sys.stderr)
-        raise KeyboardInterrupt
-    return result
+            try:
+                if backend is not None:
+                    pending = getattr(backend, "pending", {})
+                    backend.close(interrupted)
+                    for future, _ in list(pending.items()):  # finished while shutting down: keep them
+                        try:
+                            if future.done() and not future.cancelled():
+                                record(future.result())
+                        except BaseException:
+                            pass
+            finally:
+                writer.close()
+                bar.close()
+                rows = read_rows(folder)
+                atomic_write(folder / SUMMARY_CSV, summary_frame(rows, manifest).to_csv(index=False).encode())
+        result = SweepResult(folder, computed=computed, total=total, interrupted=interrupted)
+        if interrupted:
+            print(f"[sweep] interrupted: {len(result)} of {total} runs are in {folder}; continue with --resume",
+                  file=sys.stderr)
+            raise KeyboardInterrupt
+        return result

@@ -14,6 +14,7 @@ import hashlib
 import itertools
 import json
 import math
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -65,7 +66,7 @@ class SweepSpec:
     folder: Path | None = None
     title: str = ""
     units: dict = field(default_factory=dict)  # parameter -> unit
-    scenario_hash: str = ""
+    scenario_hash: str = ""  # the scenario's content: see content_hash
     variable_units: dict = field(default_factory=dict)  # 'component.variable' -> unit, of the scenario
     analysis: dict = field(default_factory=dict)  # kind, key_metrics, outcome of the scenario's analysis
 
@@ -105,6 +106,7 @@ class SweepSpec:
         runs = []
         variants = list(self.variants.items()) or [("", {})]
         per_seed = self.kind in ("random", "lhs")  # a drawn point is a new case: its own seed
+        fingerprint = self.fingerprint()
         index = 0
         for k, point in enumerate(self.points()):
             for r in range(self.replicates):
@@ -116,27 +118,63 @@ class SweepSpec:
                     overrides = {**variant_overrides, **self.overrides, **params}
                     if self.seed_parameter and self.seed_parameter not in params:
                         overrides[self.seed_parameter] = seed
-                    runs.append(Run(run_id=run_id(point, r, seed, variant, variant_overrides), index=index, point=k,
-                                    replicate=r, seed=seed, parameters=params, overrides=overrides, variant=variant))
+                    runs.append(Run(run_id=run_id(fingerprint, point, r, seed, variant, variant_overrides),
+                                    index=index, point=k, replicate=r, seed=seed, parameters=params,
+                                    overrides=overrides, variant=variant))
                     index += 1
         return runs
 
     def fingerprint(self) -> str:
-        """What makes two sweeps' runs of the same id the same run: the scenario, the overrides,
-        the links and the seed parameter (not the design: a grid can be refined into the same folder)."""
+        """What every run of the sweep shares, and its run id covers: the scenario's content
+        (`scenario_hash`), the overrides, the links and the seed parameter. A folder holds the runs
+        of one fingerprint (not of one design: a grid can be refined into the same folder)."""
         digest = hashlib.sha256(self.scenario_hash.encode())
         digest.update(json.dumps([self.overrides, self.links, self.seed_parameter], sort_keys=True,
                                  default=repr).encode())
         return digest.hexdigest()[:16]
 
 
-def run_id(point: dict, replicate: int, seed: int, variant: str = "", variant_overrides: dict | None = None) -> str:
-    """Stable id of a run: a hash of its parameter values (repr: exact for floats), replicate, seed
-    and variant."""
-    content = {"p": {k: repr(v) for k, v in sorted(point.items())}, "r": replicate, "s": seed}
+def run_id(fingerprint: str, point: dict, replicate: int, seed: int, variant: str = "",
+           variant_overrides: dict | None = None) -> str:
+    """Stable id of a run, 12 hexadecimal digits: a hash of everything that determines it — the
+    sweep's fingerprint (the scenario's content, the spec's overrides, links and seed parameter:
+    :meth:`SweepSpec.fingerprint`), the parameter values (repr: exact for floats), the replicate, the
+    seed, and the variant with its overrides. Two sweeps that differ in any of these share no id."""
+    content = {"f": fingerprint, "p": {k: repr(v) for k, v in sorted(point.items())}, "r": replicate, "s": seed}
     if variant:
         content["v"] = [variant, json.dumps(variant_overrides or {}, sort_keys=True, default=repr)]
     return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def content_hash(structures) -> str:
+    """The scenario's content as the system structures read from it (the base one and each
+    variant's) see it: the scenario document's text (of a scenario with ``ssp = ...`` or of an
+    archive, with the archive's hash in it), the files inside every FMU the structures use (names,
+    sizes and CRC-32s: a rebuild of the same sources, whose archive differs only in its time stamps,
+    is the same FMU) and the bytes of a CSV reference profile. Not covered: the code of Python
+    blocks (``block = "module:Class"``), which is imported by name."""
+    digest = hashlib.sha256()
+    texts, fmus, files = set(), set(), set()
+    for structure in structures:
+        scenario = structure.scenario
+        texts.add(scenario.text)
+        fmus.update(Path(c.model.path) for c in structure.components.values() if c.kind == "fmu")
+        reference = scenario.data.get("reference")
+        if isinstance(reference, dict) and reference.get("kind") == "csv" and isinstance(reference.get("file"), str):
+            csv = Path(reference["file"])
+            files.add(csv if csv.is_absolute() else scenario.base_dir / csv)
+    for text in sorted(texts):
+        digest.update(hashlib.sha256(text.encode()).digest())
+    for path in sorted(fmus):
+        try:
+            with zipfile.ZipFile(path) as archive:
+                members = sorted((i.filename, i.file_size, i.CRC) for i in archive.infolist())
+            digest.update(json.dumps(members).encode())
+        except (OSError, zipfile.BadZipFile):  # not an archive (the structure has read it): its path then
+            files.add(path)
+    for path in sorted(files):
+        digest.update(hashlib.sha256(path.read_bytes()).digest() if path.is_file() else str(path).encode())
+    return digest.hexdigest()
 
 
 def _pretty(value: float) -> float:
@@ -246,7 +284,8 @@ def load_spec(source: str | Path | dict, base_dir: str | Path | None = None) -> 
     spec = SweepSpec(path=path, text=text, scenario=scenario, kind=kind, parameters=parameters, replicates=replicates,
                      seed=seed, draw_seed=draw_seed, n=n, seed_parameter=seed_parameter or None, links=links,
                      overrides=overrides, variants=variants, folder=folder, title=str(data.get("title", "")))
-    if kind in ("grid", "list") and len({run_id(p, 0, seed) for p in spec.points()}) != len(spec.points()):
+    points = spec.points()
+    if kind in ("grid", "list") and len({repr(sorted(p.items())) for p in points}) != len(points):
         raise check.error("parameters", "the design repeats a point: every point must differ (use replicates for "
                           "repeats)")
     check_against_structure(spec, check)
@@ -355,10 +394,10 @@ def check_against_structure(spec: SweepSpec, check: Checker) -> None:
             raise check.error(key, f"the scenario does not accept it: {exc}") from exc
 
     base = load(spec.overrides, "overrides")
-    spec.scenario_hash = hashlib.sha256(spec.scenario.read_bytes()).hexdigest()
     structures = {"": base}
     for name, overrides in spec.variants.items():
         structures[name] = load({**overrides, **spec.overrides}, join("variants", name))
+    spec.scenario_hash = content_hash(structures.values())  # before any run id
 
     def variable(name: str, key: str, structure):
         head, _, var = name.partition(".")

@@ -1,7 +1,8 @@
 """Running one run of a sweep in a worker process (or in-process for the serial executor): the
 task is plain data (scenario path, overrides, ids), the answer the summary row and the frame as
-Parquet bytes. Each worker keeps one SlaveCache: its FMUs are extracted and instantiated once and
-fmi2Reset between runs."""
+Parquet bytes. Each run simulates in a forked child of the worker (`isolate`, the default): an FMU
+that crashes its process fails its run, not the worker and the runs in flight. Without isolation a
+worker keeps one SlaveCache: its FMUs are extracted and instantiated once and fmi2Reset between runs."""
 
 from __future__ import annotations
 
@@ -54,18 +55,22 @@ def execute(task: dict, cache=None) -> dict:
     row and the frame as Parquet bytes (None when no frame was computed)."""
     import warnings
 
-    from ..runner import RunFailed, run
+    from ..runner import RunFailed, RunInterrupted, run
 
     started = time.perf_counter()
     row = task_row(task)
     frame, status, error, metrics = None, "ok", "", {}
+    isolate = task.get("isolate", True)  # in a child process: an FMU that crashes costs this run only
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            result = run(task["scenario"], task["overrides"], write_files=False, cache=cache if cache is not None else worker_cache())
+            result = run(task["scenario"], task["overrides"], write_files=False, isolate=isolate,
+                         cache=None if isolate else cache if cache is not None else worker_cache())
         frame, metrics = result.frame, result.metrics
     except RunFailed as exc:
         frame, metrics, status, error = exc.result.frame, exc.result.metrics, "failed", str(exc)
+    except RunInterrupted as exc:  # not a result: the session records it not, a resume runs it again
+        frame, metrics, status, error = None, {}, "interrupted", str(exc)
     except Exception as exc:  # a ScenarioError for this run's values, or anything else: recorded
         status, error = "error", f"{type(exc).__name__}: {exc}"
         if not isinstance(exc, ScenarioError):

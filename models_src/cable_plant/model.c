@@ -158,6 +158,8 @@ static Contact contact(const ModelVariables *v, double unevenness) {
     return c;
 }
 
+static double bending_stiffness(const ModelVariables *v);
+
 FwStatus model_check_parameters(ModelInstance *m) {
     const ModelVariables *v = &m->v;
     /* the table already checks signs and ranges; repeated here where a value is physically invalid */
@@ -168,10 +170,11 @@ FwStatus model_check_parameters(ModelInstance *m) {
     if (!(v->unevenness_amplitude >= 0.0 && v->unevenness_amplitude < 1.0))
         return fw_invalid(m, "unevenness_amplitude", v->unevenness_amplitude, "must lie in [0, 1) so that the stiffness stays > 0");
     if (!(v->unevenness_wavelength > 0.0)) return fw_invalid(m, "unevenness_wavelength", v->unevenness_wavelength, "must be > 0");
-    if (!(v->nu_insulation > 0.0 && v->nu_insulation < 0.5))
-        return fw_invalid(m, "nu_insulation", v->nu_insulation, "must lie in (0, 0.5)");
-    if (!(v->nu_aluminium > 0.0 && v->nu_aluminium < 0.5))
-        return fw_invalid(m, "nu_aluminium", v->nu_aluminium, "must lie in (0, 0.5)");
+    /* thick_layer_constant is fitted for 0.2-0.49 (variables.toml declares that range) */
+    if (!(v->nu_insulation >= 0.2 && v->nu_insulation <= 0.49))
+        return fw_invalid(m, "nu_insulation", v->nu_insulation, "must lie in [0.2, 0.49], the thick-layer fit's range");
+    if (!(v->nu_aluminium >= 0.2 && v->nu_aluminium <= 0.49))
+        return fw_invalid(m, "nu_aluminium", v->nu_aluminium, "must lie in [0.2, 0.49], the thick-layer fit's range");
     if (!(v->blade_wedge_angle > 0.0 && v->blade_wedge_angle < PI))
         return fw_invalid(m, "blade_wedge_angle", v->blade_wedge_angle, "must lie in (0, pi) rad");
     if (!(v->blade_tip_radius > 0.0)) return fw_invalid(m, "blade_tip_radius", v->blade_tip_radius, "must be > 0");
@@ -182,6 +185,13 @@ FwStatus model_check_parameters(ModelInstance *m) {
         return fw_invalid(m, "steel_core_diameter", v->steel_core_diameter, "must be smaller than conductor_diameter");
     if (!(v->steel_strand_diameter <= v->steel_core_diameter))
         return fw_invalid(m, "steel_strand_diameter", v->steel_strand_diameter, "must not exceed steel_core_diameter");
+    if (!isfinite(bending_stiffness(v))) {  /* fourth powers of diameters beyond ~1e77 m overflow */
+        fw_log(m, FW_ERROR, "invalid values: the cable's bending stiffness EI = %g N.m2 is not finite (diameters: "
+               "conductor_diameter %g m, insulation_thickness %g m, strands %g m and %g m; moduli up to %g Pa)",
+               bending_stiffness(v), v->conductor_diameter, v->insulation_thickness, v->steel_strand_diameter,
+               v->aluminium_strand_diameter, fmax(v->E_steel, fmax(v->E_aluminium, v->E_insulation)));
+        return FW_ERROR;
+    }
     return FW_OK;
 }
 

@@ -100,9 +100,33 @@ static void gather(const ModelVariables *v, double *s) {
     s[STATE_w_gear] = v->w_gear;
 }
 
+/* Explicit RK4 is stable on the imaginary axis for |h lambda| <= 2 sqrt(2) (Hairer & Wanner, Solving
+ * Ordinary Differential Equations II, sec. IV.2): the lightly damped mesh mode's limit */
+#define RK4_IMAGINARY_STABILITY 2.8284271247461903
+
+/* [rad/s] the compliant mesh's mode at its stiffest, k_mesh (1 + k_variation) on m_eq (as model_initialize) */
+static double stiffest_mesh_mode(const ModelVariables *v) {
+    const double l = v->lead / (2.0 * GT_PI), r_gear = v->ratio * v->r_base_pinion;
+    const double j_gear_total = v->J_gear + v->m_carriage * l * l;
+    const double m_eq = 1.0 / (v->r_base_pinion * v->r_base_pinion / v->J_motor + r_gear * r_gear / j_gear_total);
+    return sqrt(v->k_mesh * (1.0 + v->k_variation) / m_eq);
+}
+
 FwStatus model_check_parameters(ModelInstance *m) {
     const ModelVariables *v = &m->v;
-    /* positivity and lower bounds are checked by the table; these are the physical limits beyond it */
+    /* the compliant mesh under RK4 diverges on substeps beyond its stability limit (it did at the 50 us
+     * default, after 12 ms of growing nonsense); the L-stable SDIRK3 damps the mode instead. The
+     * quasi-static mesh's stiffness (the regularised friction under load) depends on the load: not here */
+    if (v->mesh_model == 2 && v->solver_method == SOLVER_RK4 &&
+        v->solver_step * stiffest_mesh_mode(v) > RK4_IMAGINARY_STABILITY) {
+        fw_log(m, FW_ERROR,
+               "invalid value %g for variable 'solver_step' [s]: explicit RK4 (solver_method 1) on the compliant "
+               "mesh (mesh_model 2) is unstable on substeps above 2.83 / omega = %g s (the mesh mode, omega = %g "
+               "rad/s at its stiffest); take a shorter solver_step or the L-stable SDIRK3 (solver_method 2)",
+               v->solver_step, RK4_IMAGINARY_STABILITY / stiffest_mesh_mode(v), stiffest_mesh_mode(v));
+        return FW_ERROR;
+    }
+    /* the table checks the declared ranges; these are the physical limits across parameters */
     if (!(v->eta_gear > 0.0 && v->eta_gear <= 1.0)) {
         fw_log(m, FW_ERROR, "invalid value %g for variable 'eta_gear' [1]: an efficiency must lie in (0, 1]",
                v->eta_gear);

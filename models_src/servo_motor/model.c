@@ -4,8 +4,23 @@
 
 static double applied_voltage(const ModelVariables *v) { return fmin(fmax(v->u, -v->u_max), v->u_max); }
 
+/* Explicit RK4 is stable on the negative real axis for h lambda >= -2.785 (where |1 + z + z^2/2 + z^3/6 +
+ * z^4/24| = 1; Hairer & Wanner, Solving Ordinary Differential Equations II, sec. IV.2) */
+#define RK4_REAL_STABILITY 2.785293563405282
+
 FwStatus model_check_parameters(ModelInstance *m) {
-    (void)m; /* R, L, k_t, k_emf and u_max are checked > 0 by the table */
+    const ModelVariables *v = &m->v;
+    /* R, L, k_t, k_emf and u_max are range-checked by the table. The armature circuit has the one
+     * eigenvalue -R/L: RK4 diverges on substeps beyond 2.785 L/R (a 1 ms substep gave i = -2e97 A);
+     * the L-stable SDIRK3 has no such limit. solver_step is the longest substep the FMU takes. */
+    if (v->solver_method == SOLVER_RK4 && v->solver_step * v->R / v->L > RK4_REAL_STABILITY) {
+        fw_log(m, FW_ERROR,
+               "invalid value %g for variable 'solver_step' [s]: explicit RK4 (solver_method 1) is unstable on "
+               "substeps above 2.785 L/R = %g s (the armature's electrical time constant L/R = %g H / %g Ohm = "
+               "%g s); take a shorter solver_step or the L-stable SDIRK3 (solver_method 2)",
+               v->solver_step, RK4_REAL_STABILITY * v->L / v->R, v->L, v->R, v->L / v->R);
+        return FW_ERROR;
+    }
     return FW_OK;
 }
 

@@ -1,6 +1,7 @@
 /* TypesFeedthrough equations for the shared framework; specification: TypesFeedthrough.mo.
  * Every type fed through, der(x) = -x, and the faults of fail_phase, terminate_time and nonfinite_time. */
 #include <math.h>
+#include <signal.h>
 #include <string.h>
 #include "fmu_framework.h"
 
@@ -13,13 +14,14 @@ enum {
     FAIL_SET_REAL_INPUT,
     FAIL_TERMINATE,
     FAIL_DO_STEP_FATAL,
-    FAIL_SETUP_EXPERIMENT
+    FAIL_SETUP_EXPERIMENT,
+    FAIL_DO_STEP_CRASH
 };
 
 #define FAIL_INSTANTIATE_PREFIX "fail_instantiate"
 
 FwStatus model_check_parameters(ModelInstance *m) {
-    (void)m; /* fail_phase in [0, 8] is checked by the table; any Real gain or time will do */
+    (void)m; /* fail_phase in [0, 9] is checked by the table; any Real gain or time will do */
     return FW_OK;
 }
 
@@ -88,6 +90,10 @@ FwStatus model_on_call(ModelInstance *m, FwCall call, const char *function, cons
             return injected(m, FW_ERROR, function, NULL, " (from fail_time)");
         if (v->fail_phase == FAIL_DO_STEP_FATAL && from_fail_time)
             return injected(m, FW_FATAL, function, NULL, " (from fail_time, fatal)");
+        if (v->fail_phase == FAIL_DO_STEP_CRASH && from_fail_time) {
+            injected(m, FW_FATAL, function, NULL, " (from fail_time: a segmentation fault)");
+            raise(SIGSEGV); /* what a native bug does to its process */
+        }
         break;
     case FW_CALL_GET:
         if (v->fail_phase == FAIL_GET_REAL && from_fail_time && variable->type == TYPE_REAL)

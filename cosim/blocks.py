@@ -20,6 +20,7 @@ import numpy as np
 
 from .applications import Registry
 from .descriptions import VariableSpec
+from .isolation import CALLS
 from .slaves import Component
 
 BLOCKS = Registry("block_name")  # name -> PythonBlock subclass
@@ -105,6 +106,7 @@ class PythonBlock(Component):
         self.values.take(self._out_idx, out=self.output_values)
 
     def evaluate(self, time):
+        CALLS.call.value = self._mark_evaluate
         self.values.put(self._in_idx, self.input_values)
         self._sample(time)
 

@@ -293,9 +293,9 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if main_thread:
             signal.signal(signal.SIGTERM, previous)
-    from .isolation import FORWARDED
+    from .isolation import RECEIVED
 
-    if code == exit_code(signal.SIGINT) and signal.SIGTERM in terminated + FORWARDED:
+    if code == exit_code(signal.SIGINT) and signal.SIGTERM in terminated + RECEIVED:
         return exit_code(signal.SIGTERM)
     return code
 

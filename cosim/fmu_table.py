@@ -229,6 +229,13 @@ def _check_row(where: str, row: dict) -> None:
     for key in ("min", "max"):
         if key in row and vtype in INT_RANGES:
             _check_value(f"{where}: {key}", vtype, row[key])
+    # the declared range is the range the FMU accepts: "positive" refuses 0, and an FMI min is inclusive
+    if row.get("positive") and vtype in FLOAT_TYPES and not (isinstance(row.get("min"), (int, float))
+                                                            and row["min"] > 0):
+        raise BuildError(f"{where}: positive = true needs a min > 0 (FMI's min is inclusive: a min of 0 would "
+                         "declare 0 accepted, which the FMU refuses); declare the smallest value it accepts")
+    if row.get("positive") and vtype in INT_RANGES and isinstance(row.get("min"), int) and row["min"] < 1:
+        raise BuildError(f"{where}: positive = true and min = {row['min']}: a positive integer is at least 1")
     initial = row.get("initial")
     if initial is not None:
         if causality != "local" or initial not in ("exact", "approx", "calculated"):

@@ -78,7 +78,7 @@ def _scalar_variable(k: int, v) -> list[str]:
     if v.has_start:
         attrs.append(f"start={quoteattr(start_text(v))}")
     if v.type in ("Real", "Integer"):
-        lo = 0.0 if v.positive and v.min is None else v.min
+        lo = 1 if v.positive and v.min is None else v.min  # a positive Integer (a Real has its min > 0)
         if lo is not None:
             attrs.append(f'min="{int(lo) if v.type == "Integer" else _fmt(lo)}"')
         if v.max is not None:
@@ -188,7 +188,7 @@ def _fmi3_variable(k: int, v) -> list[str]:
     if v.has_start and v.type not in ("String", "Binary"):
         attrs.append(f"start={quoteattr(_fmi3_start(v))}")
     if v.type in FLOAT_TYPES or v.type in INT_RANGES:
-        lo = 0.0 if v.positive and v.min is None else v.min
+        lo = 1 if v.positive and v.min is None else v.min  # a positive integer (a float has its min > 0)
         for name, bound in (("min", lo), ("max", v.max)):
             if bound is not None:
                 attrs.append(f'{name}="{_fmi3_text(v.type, bound)}"')

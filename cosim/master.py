@@ -311,7 +311,10 @@ class Execution:
                 self.chunk.flush(check=False)
                 raise SimulationFailed(exc, self.chunk.written) from exc
         except ComponentError as exc:
-            self.chunk.flush(check=False)
+            try:
+                self.chunk.flush()
+            except ComponentError as implausible:  # a value left its bound before this failure: the first fault
+                raise SimulationFailed(implausible, self.chunk.written) from exc
             if exc.status != "a non-finite output" and not math.isfinite(np.dot(self.outputs, self._zero_probe)):
                 exc = self._non_finite(exc.time, f"; {exc.component} then failed: {exc.status}")  # its source's fault
             raise SimulationFailed(exc, self.chunk.written) from exc

@@ -14,11 +14,11 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import signal
 from pathlib import Path
 
 import numpy as np
 
+from .isolation import SignalGuard
 from .slaves import ComponentError
 
 CHUNK_BYTES = 4 << 20  # [B] one chunk of recorded rows: memory per run, and what a crash can lose at most
@@ -135,24 +135,40 @@ class Spool:
         return texts
 
     def rows(self) -> np.ndarray:
-        """Every whole row written (a memory map; a row cut off by a crash is left out), and after a
-        crash the rows of the chunk not handed over (those numbered, before the first NaN)."""
+        """Every whole row written, as a memory map (a row cut off by a crash is left out). After a
+        crash the chunk's rows not handed over (numbered, before the first NaN, past the last row
+        written) are appended to the file first: the rows are never all in memory."""
         self.close()
         header = self._header()
         width = len(header["columns"]) + 1
+        self._recover_chunk(header, width)
         size = self._rows_path.stat().st_size if self._rows_path.is_file() else 0
         n = size // (8 * width)
-        rows = np.memmap(self._rows_path, dtype=np.float64, mode="r", shape=(n, width)) if n else np.zeros((0, width))
+        if n == 0:
+            return np.zeros((0, width))
+        return np.memmap(self._rows_path, dtype=np.float64, mode="r", shape=(n, width))
+
+    def _recover_chunk(self, header: dict, width: int) -> None:
         size = self._chunk_path.stat().st_size if self._chunk_path.is_file() else 0
         if size < 8 * width:
-            return rows
+            return
         chunk = np.memmap(self._chunk_path, dtype=np.float64, mode="r", shape=(size // (8 * width), width))
-        pending = int(np.argmax(np.isnan(chunk[:, 0]))) if np.isnan(chunk[:, 0]).any() else len(chunk)
-        if not pending:
-            return rows
+        numbers = np.array(chunk[:, 0])
+        pending = int(np.argmax(np.isnan(numbers))) if np.isnan(numbers).any() else len(numbers)
         left = np.array(chunk[:pending])
+        del chunk
+        self._chunk_path.unlink()  # recovered once
+        if not pending:
+            return
         left[:, 0] = row_times(left[:, 0], header["start"], header["interval"])
-        return np.concatenate([rows, left])
+        written = self._rows_path.stat().st_size // (8 * width) if self._rows_path.is_file() else 0
+        if written:  # handed over already when the process died (its chunk not yet emptied): not twice
+            last = np.fromfile(self._rows_path, dtype=np.float64, count=width, offset=(written - 1) * 8 * width)[0]
+            left = left[left[:, 0] > last]
+        with open(self._rows_path, "r+b" if self._rows_path.is_file() else "wb") as handle:
+            handle.truncate(written * 8 * width)  # a row cut off by the crash
+            handle.seek(0, os.SEEK_END)
+            handle.write(np.ascontiguousarray(left).tobytes())
 
     def remove(self) -> None:
         self.close()
@@ -162,9 +178,6 @@ class Spool:
 def chunk_rows(n_columns: int, n_rows: int) -> int:
     """Rows per chunk: CHUNK_BYTES of rows, at least 16, at most the run's rows."""
     return max(1, min(n_rows, max(16, CHUNK_BYTES // (8 * (n_columns + 1)))))
-
-
-_DEFERRED_SIGNALS = {signal.SIGINT, signal.SIGTERM}  # held back while a chunk goes to the sink
 
 
 class RecordChunk:
@@ -206,25 +219,25 @@ class RecordChunk:
 
     def flush(self, check: bool = True) -> None:
         """The rows, stamped with their times, to the sink; with `check` the plausibility bounds
-        first (a value outside one ends the run: the rows up to the one that shows it stay).
-        Signals wait while the rows are handed over, so that an interruption neither loses nor
-        repeats them."""
+        first (a value outside one ends the run: the rows up to the one that shows it stay). The
+        chunk itself keeps its row numbers until it is emptied, and SIGINT and SIGTERM wait while
+        it is handed over: an interruption or a second flush neither loses nor repeats a row."""
         n = self.fill
         if not n:
             return
-        block = self._block[:n]
-        block[:, 0] = row_times(block[:, 0], self.start, self.interval, self.end_time)
-        violation = self.plausibility.violation(block) if check else None
-        if violation is not None:
-            n = violation[0] + 1
+        violation = None
+        with SignalGuard():
+            block = self._block[:n]
+            times = row_times(block[:, 0], self.start, self.interval, self.end_time)
+            violation = self.plausibility.violation(block, times) if check else None
+            if violation is not None:
+                n = violation[0] + 1
+            rows = block[:n].copy()
+            rows[:, 0] = times[:n]
+            self.sink.append(rows)
             self.written -= self.fill - n
-        masked = signal.pthread_sigmask(signal.SIG_BLOCK, _DEFERRED_SIGNALS)
-        try:
-            self.sink.append(block[:n])
             self._block[:, 0] = np.nan  # handed over: a crash from here finds no row of it pending
             self.fill = 0
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, masked)
         if violation is not None:
             raise violation[1]
 
@@ -251,22 +264,24 @@ class Plausibility:
         self.signal_low = np.array([b.low for b in self.signal_bounds])
         self.signal_high = np.array([b.high for b in self.signal_bounds])
 
-    def violation(self, block: np.ndarray):
-        """(row, ComponentError) of the first value outside its bound in the rows `block`, else None."""
+    def violation(self, block: np.ndarray, times: np.ndarray):
+        """(row, ComponentError) of the first value outside its bound in the rows `block` (at
+        `times` [s]), else None."""
         if len(self.bounded_columns):
             values = block[:, self.bounded_columns]
-            outside = (values < self.column_low) | (values > self.column_high)
+            # a non-finite value is the master's to report (it stops the run where it appears)
+            outside = ((values < self.column_low) | (values > self.column_high)) & np.isfinite(values)
             if outside.any():
                 r, j = np.argwhere(outside)[0]
                 return int(r), self._error(self.columns[self.bounded_columns[j] - 1], values[r, j],
-                                           self.column_bounds[j], float(block[r, 0]))
+                                           self.column_bounds[j], float(times[r]))
         if len(self.bounded_signals):
             values = self.outputs[self.bounded_signals]
-            outside = (values < self.signal_low) | (values > self.signal_high)
+            outside = ((values < self.signal_low) | (values > self.signal_high)) & np.isfinite(values)
             if outside.any():
                 j = int(np.argmax(outside))
                 return len(block) - 1, self._error(self.names[int(self.bounded_signals[j])], values[j],
-                                                   self.signal_bounds[j], float(block[-1, 0]))
+                                                   self.signal_bounds[j], float(times[-1]))
         return None
 
     def _error(self, name: str, value: float, bound, time: float) -> ComponentError:

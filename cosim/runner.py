@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .analysis import analysis_of
-from .isolation import PHASES, ChildEnded, Interrupted, interruptible, run_in_child
+from .isolation import FAULTS, PHASES, ChildEnded, Interrupted, SignalGuard, interruptible, run_in_child
 from .master import Execution, SimulationFailed
 from . import recording
 from .recording import MemoryRecord, Spool
@@ -94,6 +94,7 @@ def instantiate(structure: SystemStructure, cache: SlaveCache | None = None) -> 
                 components[name] = spec.model.block_class(name, spec.profile)
             else:
                 components[name] = spec.model.block_class(name)
+            components[name].mark(index)
     except BaseException:
         for comp in components.values():
             comp.close()
@@ -142,7 +143,7 @@ def simulate(structure: SystemStructure, sink, progress=None, cache: SlaveCache 
             execution.run(progress=progress)
         except SimulationFailed as exc:
             outcome.status, outcome.error = "failed", str(exc)
-        except Exception as exc:  # a Python block's own error (a bug of the user's): the rows so far stand
+        except (Exception, SystemExit) as exc:  # a Python block's own error, or its exit: the rows so far stand
             outcome.status, outcome.error = "failed", _python_error(structure, exc)
         except (KeyboardInterrupt, Interrupted) as exc:
             s = structure.settings
@@ -217,8 +218,14 @@ def _crash(structure: SystemStructure, ended: ChildEnded, spool_folder: Path) ->
                                f"{getattr(model, 'path', name)} took the simulation process down during "
                                f"{PHASES.get(phase, 'a call')}; the rows recorded before are kept", log)
         return Simulated(status="failed", error=str(error))
-    return Simulated(status="failed", error=f"the simulation process died with {how} at about t = {time:.6g} s, "
-                     "outside any FMU call; the rows recorded before are kept")
+    if ended.signum in FAULTS:
+        cause = "outside any component's call (in the master itself)"
+    elif ended.signum:
+        cause = "sent from outside (kill, the out-of-memory killer)"
+    else:
+        cause = "a component's code called exit()"
+    return Simulated(status="failed", error=f"the simulation process ended with {how} at about t = {time:.6g} s, "
+                     f"{cause}; the rows recorded before are kept")
 
 
 def _spool_folder(folder: Path | None) -> Path:
@@ -297,14 +304,19 @@ def run(scenario: str | Path | dict | Scenario | SystemStructure, overrides: dic
     else:
         spool_folder, sink = None, MemoryRecord()
     try:
-        if isolate:
-            try:
-                outcome = run_in_child(_simulate_in_child, structure, spool_folder, progress)
-            except ChildEnded as ended:
-                outcome = _crash(structure, ended, spool_folder)
+        if isolate:  # the parent's signals go to the child, and wait while the files are written
+            with SignalGuard() as guard:
+                try:
+                    outcome = run_in_child(_simulate_in_child, structure, spool_folder, progress, guard=guard)
+                except ChildEnded as ended:
+                    outcome = _crash(structure, ended, spool_folder)
+                if outcome.status == "interrupted":
+                    guard.consumed()  # they ended the run: said by RunInterrupted below, not raised again
+                result = finish(structure, sink, outcome, folder, fmt, write_files, plot)
         else:
-            outcome = simulate(structure, sink, progress, cache)
-        result = finish(structure, sink, outcome, folder, fmt, write_files, plot)
+            outcome = simulate(structure, sink, progress, cache)  # Ctrl-C: a KeyboardInterrupt, caught there
+            with SignalGuard():  # the files are written whole before a signal is taken
+                result = finish(structure, sink, outcome, folder, fmt, write_files, plot)
     finally:
         sink.remove()
     if result.status == "interrupted":

@@ -47,6 +47,15 @@ class Component:
     name: str
     variables: dict[str, VariableSpec]
     feedthrough: dict[str, tuple[str, ...]]  # output -> inputs it depends on directly
+    position = 0  # its place in the system structure
+    _mark_step = _mark_get = _mark_evaluate = 0  # its calls' codes in cosim.isolation.CALLS (0: unmarked)
+
+    def mark(self, position: int) -> None:
+        """Its calls are marked as those of the position-th component (the message of a crash names it)."""
+        self.position = position
+        self._marks = {phase: call_code(position, phase) for phase in
+                       (INSTANTIATE, INITIALIZE, SET, STEP, GET, EVALUATE, STATE, TEARDOWN)}
+        self._mark_step, self._mark_get, self._mark_evaluate = self._marks[STEP], self._marks[GET], self._marks[EVALUATE]
 
     def arrange(self, names: list[str]) -> list[str]:
         """The order in which this component wants `names` in its output and record buffers."""
@@ -138,10 +147,12 @@ class FMUSlave(Component):
         try:
             extract(str(self.path), self._unzipdir)
             self._instantiate(model.fmi)
-        except Exception as exc:
+        except BaseException as exc:  # an interruption too: nothing extracted stays behind
             if self._fmu is not None:
                 self._fmu.freeLibrary()
             shutil.rmtree(self._unzipdir, ignore_errors=True)
+            if not isinstance(exc, Exception):
+                raise
             raise ComponentError(name, 0.0, f"{self._prefix}Instantiate failed", f"{self.path}: {exc}",
                                  list(self.log_lines)) from exc
         self.state = "instantiated"
@@ -151,18 +162,11 @@ class FMUSlave(Component):
 
     _prefix = "fmi2"
 
-    def mark(self, index: int) -> None:
-        """Its calls are marked as those of the index-th component (the message of a crash names it)."""
-        self.index = index
-        self._marks = {phase: call_code(index, phase) for phase in
-                       (INSTANTIATE, INITIALIZE, SET, STEP, GET, EVALUATE, STATE, TEARDOWN)}
-        self._mark_step, self._mark_get, self._mark_evaluate = self._marks[STEP], self._marks[GET], self._marks[EVALUATE]
-
     def _log(self, status, message) -> None:
         text = message.decode("utf-8", "replace") if message else ""
         self.log_lines.append(f"[{self.STATUS.get(status, status)}] {text}")
         if self.log_file is not None:  # kept should the FMU take the process down
-            self.log_file.write(f"{self.index} [{self.STATUS.get(status, status)}] {text}\n")
+            self.log_file.write(f"{self.position} [{self.STATUS.get(status, status)}] {text}\n")
             self.log_file.flush()
 
     def _instantiate(self, md) -> None:

@@ -376,3 +376,25 @@ def test_a_bound_nobody_reads_is_warned(tmp_path):
     assert structure.bounds["gear.nut_force"].high == 2000.0
     assert not any("nut_force" in w for w in cosim.load(write(tmp_path, text), {
         "record.variables": ["gear.nut_force"]}).warnings)
+
+
+def test_a_table_row_that_is_positive_declares_a_min_the_fmu_accepts(tmp_path):
+    """The declared range is the range the FMU accepts: `positive` refuses 0, an FMI min is inclusive,
+    so a positive Real must declare a min > 0; a positive Integer declares min = 1 by itself."""
+    from conftest import write_table
+
+    from cosim.fmu_build import BuildError
+    from cosim.fmu_table import load_table
+    from cosim.fmu_xml import generate_model_description
+
+    row = {"name": "k", "causality": "parameter", "unit": "N/m", "start": 1.0, "positive": True, "description": "d"}
+    with pytest.raises(BuildError, match="positive = true needs a min > 0"):
+        load_table(write_table(tmp_path / "a", [row]))
+    with pytest.raises(BuildError, match="positive = true needs a min > 0"):
+        load_table(write_table(tmp_path / "b", [{**row, "min": 0.0}]))
+    load_table(write_table(tmp_path / "c", [{**row, "min": 1e-9}]))
+    count = {"name": "n", "causality": "parameter", "type": "Integer", "start": 2, "positive": True, "description": "d"}
+    with pytest.raises(BuildError, match="a positive integer is at least 1"):
+        load_table(write_table(tmp_path / "d", [{**count, "min": 0}]))
+    xml = generate_model_description(load_table(write_table(tmp_path / "e", [count])), "{t}", [])
+    assert 'min="1"' in xml

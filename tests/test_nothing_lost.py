@@ -275,3 +275,53 @@ def test_a_value_outside_a_scenarios_bound_fails_the_run_naming_variable_and_tim
     assert (frame["ft.real_out"].iloc[:-1] == 1.5).all()
     # the same bound on a run that stays inside it: ok
     assert cosim.run(text.replace("value = 3.0", "value = 1.9"), write_files=False).ok
+
+
+def test_ctrl_c_lets_a_pools_runs_in_flight_finish_and_resume_runs_the_rest(tmp_path):
+    scenario = _scenario(tmp_path, stop=3.0, step=1e-5)  # 3e5 steps: a few seconds per run
+    spec = tmp_path / "spec.toml"
+    spec.write_text(f'scenario = "{scenario}"\n[design]\nkind = "list"\n[parameters]\n'
+                    '"ft.real_in" = { values = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0] }\n')
+    folder = tmp_path / "sweep"
+    proc, scratch = _cosim(["sweep", str(spec), "--executor", "pool", "-j", "2", "-o", str(folder), "-q"], tmp_path)
+    deadline = time.monotonic() + 240
+    while not [p for p in scratch.glob("cosim-run-*/rows.f64")]:  # the first runs are under way
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)  # a terminal's Ctrl-C: the sweep and its workers
+    stdout, stderr = proc.communicate(timeout=240)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    rows = [json.loads(line) for line in (folder / "summary.jsonl").read_text().splitlines()]
+    assert len(rows) >= 2 and all(r["status"] == "ok" for r in rows)  # the runs in flight finished
+    assert list(scratch.iterdir()) == []
+    again, _ = _cosim(["sweep", str(spec), "--executor", "pool", "-j", "2", "-o", str(folder), "--resume", "-q"],
+                      tmp_path)
+    out, err = again.communicate(timeout=300)
+    assert again.returncode == 0, err
+    assert len((folder / "summary.jsonl").read_text().splitlines()) == 6
+
+
+def test_a_signal_while_a_chunk_is_handed_over_neither_loses_nor_repeats_a_row(tmp_path, monkeypatch):
+    """Ctrl-C arriving while a chunk goes to the sink (here: the moment it is in) waits until the
+    chunk is emptied: the rows so far, each once, with their times."""
+    from cosim.runner import RunInterrupted
+
+    text = _scenario(tmp_path, stop=2.0, step=0.001).read_text()
+    whole = cosim.run(text, write_files=False).frame
+    monkeypatch.setattr(cosim.recording, "CHUNK_BYTES", 8 * 1024)
+    appended = []
+
+    class Interrupting(MemoryRecord):
+        def append(self, block):
+            super().append(block)
+            appended.append(len(block))
+            if len(appended) == 3:
+                os.kill(os.getpid(), signal.SIGINT)  # delivered at once to this (the main) thread
+
+    monkeypatch.setattr("cosim.runner.MemoryRecord", Interrupting)
+    with pytest.raises(RunInterrupted) as caught:
+        cosim.run(text, write_files=False)
+    frame = caught.value.result.frame
+    assert len(frame) == sum(appended[:3]) > 0  # the three chunks, none twice
+    pd.testing.assert_frame_equal(frame, whole.iloc[:len(frame)])

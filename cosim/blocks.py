@@ -20,7 +20,6 @@ import numpy as np
 
 from .applications import Registry
 from .descriptions import VariableSpec
-from .isolation import CALLS
 from .slaves import Component
 
 BLOCKS = Registry("block_name")  # name -> PythonBlock subclass
@@ -106,7 +105,7 @@ class PythonBlock(Component):
         self.values.take(self._out_idx, out=self.output_values)
 
     def evaluate(self, time):
-        CALLS.call.value = self._mark_evaluate
+        self._calls.value = self._mark_evaluate
         self.values.put(self._in_idx, self.input_values)
         self._sample(time)
 

@@ -49,10 +49,12 @@ class Component:
     feedthrough: dict[str, tuple[str, ...]]  # output -> inputs it depends on directly
     position = 0  # its place in the system structure
     _mark_step = _mark_get = _mark_evaluate = 0  # its calls' codes in cosim.isolation.CALLS (0: unmarked)
+    _calls = ctypes.c_int64()  # where they go until mark() is called: nowhere anyone reads
 
     def mark(self, position: int) -> None:
         """Its calls are marked as those of the position-th component (the message of a crash names it)."""
         self.position = position
+        self._calls = CALLS.call  # this process's marker (a run's child has its own, attached before)
         self._marks = {phase: call_code(position, phase) for phase in
                        (INSTANTIATE, INITIALIZE, SET, STEP, GET, EVALUATE, STATE, TEARDOWN)}
         self._mark_step, self._mark_get, self._mark_evaluate = self._marks[STEP], self._marks[GET], self._marks[EVALUATE]
@@ -133,7 +135,7 @@ class FMUSlave(Component):
 
         self.name = name
         self.mark(index)
-        CALLS.call.value = self._marks[INSTANTIATE]
+        self._calls.value = self._marks[INSTANTIATE]
         self.model = model
         self.path = Path(model.path)
         self.variables: dict[str, VariableSpec] = model.variables
@@ -332,7 +334,7 @@ class FMUSlave(Component):
                     start_time)
 
     def set_value(self, name, value, time):
-        CALLS.call.value = self._marks[SET]
+        self._calls.value = self._marks[SET]
         self._set_any(name, value, time)
 
     # -- the hot loop --
@@ -354,13 +356,13 @@ class FMUSlave(Component):
             self._push_inputs(f"{self._prefix}Set* of the inputs", time)
 
     def evaluate(self, time):
-        CALLS.call.value = self._mark_evaluate
+        self._calls.value = self._mark_evaluate
         self._push_inputs_fast(time)
         self._now = time
         self.read_outputs()
 
     def do_step(self, time, step):
-        CALLS.call.value = self._mark_step
+        self._calls.value = self._mark_step
         self._push_inputs_fast(time)
         status = self._do_step_function(self.instance, time, step, 1)
         if status > 1:
@@ -381,14 +383,14 @@ class FMUSlave(Component):
         self._failed(status, f"{self._prefix}DoStep({time:.9g}, {step:g})", time)
 
     def read_outputs(self):
-        CALLS.call.value = self._mark_get
+        self._calls.value = self._mark_get
         for get in self._output_gets:
             status = get()
             if status > 1:
                 self._failed(status, f"{self._prefix}Get* of the outputs", self._now)
 
     def record(self):
-        CALLS.call.value = self._mark_get
+        self._calls.value = self._mark_get
         for get in self._record_gets:
             status = get()
             if status > 1:
@@ -402,12 +404,12 @@ class FMUSlave(Component):
         """fmi2GetFMUstate into the one state this slave keeps (overwritten in place after the first)."""
         if self._saved is None:
             self._saved = ctypes.c_void_p()
-        CALLS.call.value = self._marks[STATE]
+        self._calls.value = self._marks[STATE]
         self._check(self.function(f"{self._prefix}Get{self._state_word}")(self.instance, ctypes.byref(self._saved)),
                     f"{self._prefix}Get{self._state_word}", self._now)
 
     def restore_state(self, time: float) -> None:
-        CALLS.call.value = self._marks[STATE]
+        self._calls.value = self._marks[STATE]
         self._check(self.function(f"{self._prefix}Set{self._state_word}")(self.instance, self._saved),
                     f"{self._prefix}Set{self._state_word}", time)
         self._now = time
@@ -433,7 +435,7 @@ class FMUSlave(Component):
         self.log_lines.clear()
 
     def _teardown_call(self, what: str) -> None:
-        CALLS.call.value = self._marks[TEARDOWN]
+        self._calls.value = self._marks[TEARDOWN]
         status = self.function(f"{self._prefix}{what}")(self.instance)
         if status > 1:  # kept as a problem of the run, which keeps its results
             self.problems.append(f"{self.name}: {self._prefix}{what} returned {self.STATUS.get(status, status)}"
@@ -459,7 +461,7 @@ class FMUSlave(Component):
                 self._teardown_call("Terminate")
             if self.state != "fatal":  # after fatal no function may be called, not even FreeInstance
                 # fmpy's freeInstance also unloads the library: this object must not be used again
-                CALLS.call.value = self._marks[TEARDOWN]
+                self._calls.value = self._marks[TEARDOWN]
                 self._fmu.freeInstance()
         finally:
             self.state = "freed"
@@ -506,7 +508,7 @@ class FMI3Slave(FMUSlave):
                                                                  stop_time), "fmi3EnterInitializationMode", start_time)
 
     def do_step(self, time, step):
-        CALLS.call.value = self._mark_step
+        self._calls.value = self._mark_step
         self._push_inputs_fast(time)
         status = self._do_step_function(self.instance, time, step, True, *self._step_flags)
         if status > 1:

@@ -44,14 +44,30 @@ def _scenario(tmp_path: Path, parameters: str = "", stop: float = 0.1, step: flo
     return path
 
 
+_STARTED: list[subprocess.Popen] = []
+
+
+@pytest.fixture(autouse=True)
+def _no_process_outlives_its_test():
+    """A test that fails while its `cosim` runs (a timeout) kills it and its children."""
+    yield
+    while _STARTED:
+        proc = _STARTED.pop()
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+
+
 def _cosim(args, tmp_path: Path, **popen):
     """`cosim` in a process of its own session (its own process group, as a shell's job) with a
     TMPDIR of its own, so that what it leaves there can be seen."""
     scratch = tmp_path / "tmpdir"
     scratch.mkdir(exist_ok=True)
     env = {**os.environ, "TMPDIR": str(scratch)}
-    return subprocess.Popen([sys.executable, "-m", "cosim.cli", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env, start_new_session=True, **popen), scratch
+    proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, start_new_session=True, **popen)
+    _STARTED.append(proc)
+    return proc, scratch
 
 
 # ---- bounded memory: chunks ------------------------------------------------------------------------

@@ -90,8 +90,8 @@ def _cmd_run(args) -> int:
     if overrides is None:
         return 2
     try:  # in a child process: an FMU that crashes costs the run, not its rows and files
-        result = run(args.scenario, overrides, output=args.output, plot=args.plot, fmt="csv" if args.csv else None,
-                     isolate=True)
+        result = run(Path(args.scenario), overrides, output=args.output, plot=args.plot,
+                     fmt="csv" if args.csv else None, isolate=True)
     except ScenarioError as exc:
         print(f"cosim run: error: {exc}", file=sys.stderr)
         return 2
@@ -103,6 +103,14 @@ def _cmd_run(args) -> int:
         print(f"cosim run: {exc}; the rows so far are written", file=sys.stderr)
         _print_summary(exc.result)
         return exit_code(exc.signum)
+    except KeyboardInterrupt:  # a signal that came after the simulation, while its files were written
+        import signal
+
+        from .isolation import RECEIVED
+
+        print("cosim run: interrupted after the run ended; its files are written whole "
+              "(metadata.json says how it ended)", file=sys.stderr)
+        return exit_code(signal.SIGTERM if signal.SIGTERM in RECEIVED else signal.SIGINT)
     _print_summary(result)
     return 0
 
@@ -273,11 +281,6 @@ def main(argv: list[str] | None = None) -> int:
 
     from .isolation import exit_code
 
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
     terminated = []
 
     def on_sigterm(signum, frame):  # ends a command as Ctrl-C does (results so far kept), exit 143
@@ -287,8 +290,14 @@ def main(argv: list[str] | None = None) -> int:
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, on_sigterm) if main_thread else None
     try:
+        parser = build_parser()  # imports the applications: a Ctrl-C here is an interruption too
+        args = parser.parse_args(argv)
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return 2
         code = args.func(args)
     except KeyboardInterrupt:
+        print("cosim: interrupted", file=sys.stderr)
         code = exit_code(signal.SIGINT)
     finally:
         if main_thread:

@@ -254,6 +254,10 @@ class Plausibility:
         names = {k: f"{name}.{var}" for (name, var), k in signal_index.items()}
         connected = [(k, bounds[names[k]]) for k in sorted(names) if names[k] in bounds and names[k] not in columns]
         self.columns, self.names, self.outputs = columns, names, outputs
+        # an FMU's Reals (a Python block may record NaN for "no value yet": its own convention)
+        fmu_reals = [k for k, name in enumerate(columns) if structure.variable(name).kind == "real"
+                     and structure.components[name.split(".", 1)[0]].kind == "fmu"]
+        self.real_columns = np.array([1 + k for k in fmu_reals], dtype=np.intp)
         self.units, self.components = structure.units, components
         self.bounded_columns = np.array([1 + k for k, _ in recorded], dtype=np.intp)
         self.column_bounds = [b for _, b in recorded]
@@ -266,7 +270,17 @@ class Plausibility:
 
     def violation(self, block: np.ndarray, times: np.ndarray):
         """(row, ComponentError) of the first value outside its bound in the rows `block` (at
-        `times` [s]), else None."""
+        `times` [s]), or of the first non-finite Real an FMU gave (the master stops at a non-finite
+        connected output; one nobody reads is found here), else None."""
+        if len(self.real_columns):
+            bad = ~np.isfinite(block[:, self.real_columns])
+            if bad.any():
+                r, j = np.argwhere(bad)[0]
+                name = self.columns[self.real_columns[j] - 1]
+                comp, var = name.split(".", 1)
+                return int(r), ComponentError(comp, float(times[r]), "a non-finite output",
+                                              f"{var} = {block[r, self.real_columns[j]]}",
+                                              list(getattr(self.components[comp], "log_lines", [])))
         if len(self.bounded_columns):
             values = block[:, self.bounded_columns]
             # a non-finite value is the master's to report (it stops the run where it appears)

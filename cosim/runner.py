@@ -310,9 +310,9 @@ def run(scenario: str | Path | dict | Scenario | SystemStructure, overrides: dic
                     outcome = run_in_child(_simulate_in_child, structure, spool_folder, progress, guard=guard)
                 except ChildEnded as ended:
                     outcome = _crash(structure, ended, spool_folder)
-                if outcome.status == "interrupted":
-                    guard.consumed()  # they ended the run: said by RunInterrupted below, not raised again
                 result = finish(structure, sink, outcome, folder, fmt, write_files, plot)
+                if outcome.status == "interrupted":
+                    guard.consumed()  # they ended the run (a second one too): said by RunInterrupted below
         else:
             outcome = simulate(structure, sink, progress, cache)  # Ctrl-C: a KeyboardInterrupt, caught there
             with SignalGuard():  # the files are written whole before a signal is taken

@@ -328,7 +328,8 @@ def test_validate_reports_a_non_finite_output(tmp_path):
     assert count == 1, "the variable table changed shape"
     table.write_text(text)
     problems = validate(build_fmu(folder, tmp_path / "out"))
-    assert any("real_out" in p and "not finite" in p for p in problems), problems
+    # the run itself fails where the value appears (a recorded output nobody reads is checked too)
+    assert any("real_out" in p and "non-finite output" in p for p in problems), problems
 
 
 def _write(tmp_path: Path, text: str) -> str:

@@ -341,3 +341,25 @@ def test_a_signal_while_a_chunk_is_handed_over_neither_loses_nor_repeats_a_row(t
     frame = caught.value.result.frame
     assert len(frame) == sum(appended[:3]) > 0  # the three chunks, none twice
     pd.testing.assert_frame_equal(frame, whole.iloc[:len(frame)])
+
+
+def test_a_non_finite_output_nobody_reads_fails_the_run_where_it_appears(tmp_path):
+    """The master stops at a non-finite connected output; one that is only recorded is found when
+    its chunk is handed over: the same failure, at its time, the rows up to it kept."""
+    text = _scenario(tmp_path, "nonfinite_time = 0.05").read_text()
+    with pytest.raises(RunFailed, match=r"component 'ft' failed at t = 0.05 s with a non-finite output: "
+                                        r"real_out = nan") as caught:
+        cosim.run(text, write_files=False)
+    frame = caught.value.result.frame
+    assert frame.index[-1] == pytest.approx(0.05) and np.isnan(frame["ft.real_out"].iloc[-1])
+    assert np.isfinite(frame["ft.real_out"].iloc[:-1]).all()
+
+
+def test_a_sweep_folder_that_is_a_file_is_a_mistake_not_a_traceback(tmp_path):
+    spec = tmp_path / "spec.toml"
+    spec.write_text(f'scenario = "{_scenario(tmp_path)}"\n[design]\nkind = "list"\n[parameters]\n'
+                    '"ft.real_in" = { values = [1.0] }\n')
+    (tmp_path / "afile").write_text("")
+    proc, _ = _cosim(["sweep", str(spec), "-o", str(tmp_path / "afile"), "-q"], tmp_path)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 2 and "cannot be made" in stderr and "Traceback" not in stderr

@@ -4,6 +4,7 @@ recorded in the folder as it finishes (see :mod:`cosim.sweep.store`)."""
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -49,7 +50,10 @@ def sweep(spec: str | Path | dict | SweepSpec, executor="pool", *, workers: int 
         raise ValueError(f"executor: expected one of {list(EXECUTORS)} or an executor object, got {executor!r}")
     runs = spec.runs()
     total = len(runs)
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a file there, or no right to make it
+        raise SweepError(f"the sweep folder {folder} cannot be made: {exc.strerror or exc}") from None
     with FolderLock(folder, f"sweeping {spec.path or spec.title or spec.name}"):  # the whole session, Ctrl-C too
         (folder / RUNS_DIR).mkdir(exist_ok=True)
         manifest_path = folder / MANIFEST_FILE
@@ -108,7 +112,7 @@ def sweep(spec: str | Path | dict | SweepSpec, executor="pool", *, workers: int 
             if not todo or executor == "serial":
                 backend = executors.Serial()
             elif executor == "pool":
-                backend, n = executors.pool(workers, mp_context)
+                backend, n = executors.pool(min(workers or os.cpu_count() or 1, len(todo)), mp_context)  # no idle ones
                 bar.log(f"process pool of {n} workers")
             elif executor == "dask":
                 try:

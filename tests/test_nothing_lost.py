@@ -305,6 +305,8 @@ def test_ctrl_c_lets_a_pools_runs_in_flight_finish_and_resume_runs_the_rest(tmp_
         assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGINT)  # a terminal's Ctrl-C: the sweep and its workers
+    time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGINT)  # and an impatient second one (it once left the pool waiting for good)
     stdout, stderr = proc.communicate(timeout=240)
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr

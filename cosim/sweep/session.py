@@ -132,7 +132,8 @@ def sweep(spec: str | Path | dict | SweepSpec, executor="pool", *, workers: int 
             try:
                 if backend is not None:
                     pending = getattr(backend, "pending", {})
-                    backend.close(interrupted)
+                    with _no_second_interrupt(interrupted and bool(pending), bar):
+                        backend.close(interrupted)
                     for future, _ in list(pending.items()):  # finished while shutting down: keep them
                         try:
                             if future.done() and not future.cancelled():
@@ -150,3 +151,26 @@ def sweep(spec: str | Path | dict | SweepSpec, executor="pool", *, workers: int 
                   file=sys.stderr)
             raise KeyboardInterrupt
         return result
+
+
+class _no_second_interrupt:
+    """While the runs in flight finish after a Ctrl-C, a second one is ignored: raised inside a process
+    pool's shutdown it leaves the pool waiting for good (concurrent.futures). SIGKILL still ends it."""
+
+    def __init__(self, active: bool, bar):
+        import signal
+        import threading
+
+        self.active = active and threading.current_thread() is threading.main_thread()
+        self.bar, self.previous, self.signal = bar, None, signal
+
+    def __enter__(self):
+        if self.active:
+            self.previous = self.signal.signal(self.signal.SIGINT, self.signal.SIG_IGN)
+            self.bar.log("interrupted: the runs in flight finish first (Ctrl-C again is ignored, kill -9 ends it)")
+        return self
+
+    def __exit__(self, *exc):
+        if self.active:
+            self.signal.signal(self.signal.SIGINT, self.previous)
+        return False

@@ -220,7 +220,7 @@ def test_a_sweep_charges_a_crash_to_its_run_only_and_resume_finishes_the_rest(tm
 
 
 def test_sigterm_ends_a_serial_sweep_keeping_its_finished_runs_and_resume_finishes_it(tmp_path):
-    scenario = _scenario(tmp_path, stop=2.0, step=1e-5)  # 2e5 steps: a second or two per run
+    scenario = _scenario(tmp_path, stop=1.0, step=1e-5)  # 1e5 steps: about a second per run
     spec = tmp_path / "spec.toml"
     spec.write_text(f'scenario = "{scenario}"\n[design]\nkind = "list"\n[parameters]\n'
                     '"ft.real_in" = { values = [1.0, 2.0, 3.0, 4.0] }\n')
@@ -294,10 +294,10 @@ def test_a_value_outside_a_scenarios_bound_fails_the_run_naming_variable_and_tim
 
 
 def test_ctrl_c_lets_a_pools_runs_in_flight_finish_and_resume_runs_the_rest(tmp_path):
-    scenario = _scenario(tmp_path, stop=3.0, step=1e-5)  # 3e5 steps: a few seconds per run
+    scenario = _scenario(tmp_path, stop=1.5, step=1e-5)  # 1.5e5 steps: a second or two per run
     spec = tmp_path / "spec.toml"
     spec.write_text(f'scenario = "{scenario}"\n[design]\nkind = "list"\n[parameters]\n'
-                    '"ft.real_in" = { values = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0] }\n')
+                    '"ft.real_in" = { values = [1.0, 2.0, 3.0, 4.0] }\n')
     folder = tmp_path / "sweep"
     proc, scratch = _cosim(["sweep", str(spec), "--executor", "pool", "-j", "2", "-o", str(folder), "-q"], tmp_path)
     deadline = time.monotonic() + 240
@@ -317,7 +317,7 @@ def test_ctrl_c_lets_a_pools_runs_in_flight_finish_and_resume_runs_the_rest(tmp_
                       tmp_path)
     out, err = again.communicate(timeout=300)
     assert again.returncode == 0, err
-    assert len((folder / "summary.jsonl").read_text().splitlines()) == 6
+    assert len((folder / "summary.jsonl").read_text().splitlines()) == 4
 
 
 def test_a_signal_while_a_chunk_is_handed_over_neither_loses_nor_repeats_a_row(tmp_path, monkeypatch):

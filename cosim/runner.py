@@ -94,7 +94,8 @@ def instantiate(structure: SystemStructure, cache: SlaveCache | None = None) -> 
                 components[name] = spec.model.block_class(name, spec.profile)
             else:
                 components[name] = spec.model.block_class(name)
-            components[name].mark(index)
+            if spec.kind != "fmu":  # a slave is marked when made (its instantiation is a marked call)
+                components[name].mark(index)
     except BaseException:
         for comp in components.values():
             comp.close()

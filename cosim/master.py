@@ -36,10 +36,16 @@ allocates nothing: every buffer, index array and bound method is prepared in :me
 An FMU that asks to end the simulation ends the run cleanly, its last row stamped at its last successful time.
 Each macro step's number is marked in :data:`cosim.isolation.CALLS` (the FMU slaves mark their calls),
 so that a run in a child process that an FMU crashes is reported with the component and the step.
+
+This loop is the reference. The steps without events or waiting conditions are taken by the compiled
+step kernel (:mod:`cosim.step_kernel`, ``[simulation] kernel``) where it is built: the same operations
+in C, one call for a stretch of steps, returning to Python for Python blocks, loops and failures; its
+frames are bit-identical to this loop's (tests/test_step_kernel.py).
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
 from typing import TYPE_CHECKING, Callable, NamedTuple
 
@@ -49,12 +55,14 @@ from .loops import LoopPlan, LoopSolver
 from .fmi_values import StringTable
 from .recording import MemoryRecord, Plausibility, RecordChunk
 from .slaves import CALLS, Component, ComponentError, EndRequested
+from .step_kernel import compiled_kernel
 
 if TYPE_CHECKING:
     from .system import Event  # the structure's elements (Connection, Event, Settings) live there
 
 
 LOCATE_TOLERANCE = 1e-9  # a located condition's instant, relative to the macro step
+KERNEL_STRETCH = 1000  # macro steps the compiled kernel takes at most in one call: a signal or progress waits no longer
 
 
 class SimulationFailed(RuntimeError):
@@ -235,6 +243,8 @@ class Execution:
         self.chunk = RecordChunk(self.sink, self.columns, self.n_rows + 1, settings.start,
                                  settings.decimation * settings.step, self._stage_row,
                                  Plausibility(structure, self.columns, self.signal_index, self.outputs, self.by_name))
+        # the compiled step kernel takes the steps without events or conditions (None: this loop does)
+        self._kernel, self.kernel = compiled_kernel(self)
 
     # -- running --
 
@@ -293,13 +303,24 @@ class Execution:
         self.ended = None
         self.chunk.restart()
         marker = CALLS.step  # the macro step, for the message of a component that crashes the process
+        kernel, markers = self._kernel, (ctypes.addressof(CALLS.call), ctypes.addressof(marker))
         try:
             self.initialize()
-            for k in range(n):
+            k = 0
+            while k < n:
+                # the steps without events and conditions compiled (the same steps as below), up to the next event
+                if kernel is not None and not self._watching and self._next_event_step != k:
+                    k_end = min(n, k + KERNEL_STRETCH, self._next_event_step if self._next_event_step > k else n)
+                    kernel.run(k, k_end, markers)
+                    k = k_end
+                    if progress is not None:
+                        progress(k, n)
+                    continue
                 marker.value = k
                 self._macro_step(k, t0 + k * H, t0 + (k + 1) * H, H)
+                k += 1
                 if progress is not None:
-                    progress(k + 1, n)
+                    progress(k, n)
             self._record_row(n)
             self.chunk.flush()
         except EndRequested as end:

@@ -32,6 +32,7 @@ class Result:
     metadata: dict = field(default_factory=dict)  # what metadata.json holds (a result read back)
     fired_events: list = field(default_factory=list)  # condition events that fired: dicts (when, held_s, ...)
     end: dict | None = None  # an FMU ended the simulation early: component, time_s, message
+    kernel: str = ""  # the loop that took the macro steps: "compiled" (cosim.step_kernel) or "python" (why)
 
     @property
     def ok(self) -> bool:
@@ -167,6 +168,7 @@ def write(result: Result, folder: Path, fmt: str = "parquet", chunks=None, rows:
         "warnings": result.warnings,
         "fired_events": result.fired_events,
         "end": result.end,
+        "kernel": result.kernel,
         "notes": list(getattr(structure, "notes", [])),
     }
     meta_file = folder / METADATA_FILE
@@ -229,4 +231,4 @@ def read_run(folder: str | Path) -> Result:
     return Result(frame=read_frame(folder), metrics=dict(meta.get("metrics", {})), status=meta.get("status", "ok"),
                   error=meta.get("error"), wall_time=float(meta.get("wall_time_s", 0.0)),
                   warnings=list(meta.get("warnings", [])), folder=folder, metadata=meta,
-                  fired_events=list(meta.get("fired_events", [])), end=meta.get("end"))
+                  fired_events=list(meta.get("fired_events", [])), end=meta.get("end"), kernel=meta.get("kernel", ""))

@@ -56,6 +56,7 @@ class Simulated:
     end: dict | None = None  # an FMU ended the simulation: component, time_s, message
     teardown: list = field(default_factory=list)  # what went wrong closing the components
     signum: int | None = None  # the signal that interrupted it
+    kernel: str = ""  # which loop took the macro steps: "compiled", or "python" (with why, when not asked for)
 
 
 def _normalise_overrides(overrides: dict | None, kwargs: dict) -> dict:
@@ -139,6 +140,7 @@ def simulate(structure: SystemStructure, sink, progress=None, cache: SlaveCache 
             comp.close()
         raise
     started = _time.perf_counter()
+    outcome.kernel = execution.kernel
     try:
         try:
             execution.run(progress=progress)
@@ -267,7 +269,7 @@ def finish(structure: SystemStructure, sink, outcome: Simulated, folder: Path, f
     metrics = analysis_of(structure).metrics(frame, outcome.fired) if loaded else {}
     result = Result(frame=frame, metrics=metrics, structure=structure, status=outcome.status, error=outcome.error,
                     wall_time=outcome.wall_time, warnings=warnings_, folder=folder, fired_events=outcome.fired,
-                    end=outcome.end)
+                    end=outcome.end, kernel=outcome.kernel)
     if write_files:
         chunk = max(1, recording.ROW_GROUP_BYTES // (8 * rows.shape[1]))
         chunks = None if loaded else (frame_of(rows[i:i + chunk]) for i in range(0, len(rows), chunk))

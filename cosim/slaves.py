@@ -207,13 +207,16 @@ class FMUSlave(Component):
         # the usual case, Real inputs only: one C call straight from input_values
         only = self._input_sets[0] if len(self._input_sets) == 1 else None
         self._set_inputs = only[0].call if only is not None and only[1] is None and only[0].in_place else None
-        self._output_gets = self._transfers(self.outputs, output_buffer, setting=False)
-        self._record_gets = self._transfers(recorded, record_buffer, setting=False)
+        self.output_transfers = self._transfers(self.outputs, output_buffer, setting=False)
+        self.record_transfers = self._transfers(recorded, record_buffer, setting=False)
+        self._output_gets = [t.call if t.in_place else t.get for t in self.output_transfers]
+        self._record_gets = [t.call if t.in_place else t.get for t in self.record_transfers]
         self.output_values = output_buffer
 
     def _transfers(self, names, buffer, setting: bool) -> list:
-        """The get (or set) calls that fill `buffer` from (or write it to) the FMU: one per type over
-        the names of that type, which `arrange` made consecutive for the outputs and records."""
+        """The get (or set) calls that fill `buffer` from (or write it to) the FMU: one Transfer per type
+        over the names of that type, which `arrange` made consecutive for the outputs and records (a
+        set: with where its values sit among the inputs, None when consecutive, and its view)."""
         by_type: dict[str, list[int]] = {}
         for k, name in enumerate(names):
             by_type.setdefault(self.variables[name].type, []).append(k)
@@ -226,8 +229,7 @@ class FMUSlave(Component):
                 continue
             view = buffer[ks[0]:ks[-1] + 1]
             transfer = Transfer(self, vtype, [self.variables[names[k]] for k in ks], view, setting)
-            transfers.append((transfer, None, view) if setting else transfer.get if not transfer.in_place
-                             else transfer.call)
+            transfers.append((transfer, None, view) if setting else transfer)
         return transfers
 
     def arrange(self, names):

@@ -33,7 +33,7 @@ from .system import (AnalysisSpec, Bound, ComponentSpec, Connection, Event, Outp
 
 TOP_KEYS = {"title", "description", "connections", "simulation", "components", "reference", "events",
             "record", "output", "analysis", "bounds", "ssp"}
-SIMULATION_KEYS = {"start", "stop", "step", "algorithm", "extrapolation", "order", "feedthrough"}
+SIMULATION_KEYS = {"start", "stop", "step", "algorithm", "extrapolation", "order", "feedthrough", "kernel"}
 FEEDTHROUGH = ("evaluate", "delayed")  # FMUs' direct feed-through evaluated at communication points, or not
 COMPONENT_KEYS = {"fmu", "block", "parameters", "step_multiple"}
 EVENT_KEYS = {"time", "when", "delay", "locate", "set", "value"}
@@ -43,6 +43,7 @@ OUTPUT_KEYS = {"folder", "format"}
 ANALYSIS_KEYS = {"kind", "signals"}
 ALGORITHMS = ("jacobi", "gauss-seidel")
 FORMATS = ("parquet", "csv")
+KERNELS = ("auto", "compiled", "python")  # Settings.kernel
 REFERENCE_COMPONENT = "reference"
 
 
@@ -178,7 +179,8 @@ class _Loader:
                               "setting the inputs in Step Mode, which FMI 3.0 does not promise to answer; an FMU "
                               "that refuses it needs [simulation] feedthrough = \"delayed\"")
         return Settings(start=float(start), stop=float(stop), step=float(step), algorithm=algorithm,
-                        extrapolation=int(extrapolation), feedthrough=feedthrough), int(n_steps)
+                        extrapolation=int(extrapolation), feedthrough=feedthrough,
+                        kernel=check.choice(sim.get("kernel", "auto"), KERNELS, "simulation.kernel")), int(n_steps)
 
     def order(self, sim, settings, components, connections, loops) -> list[str]:
         if settings.algorithm != "gauss-seidel":

@@ -52,6 +52,9 @@ class Settings:
     feedthrough: str = "evaluate"
     step_multiples: dict[str, int] = field(default_factory=dict)
     decimation: int = 1
+    # the step kernel: "compiled" (cosim.step_kernel, the C library built on first use), "python" (the
+    # master's own loop, the reference), "auto" (compiled where it can be built, else Python)
+    kernel: str = "auto"
 
 
 

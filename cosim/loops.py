@@ -35,6 +35,7 @@ LOOP_RTOL = 1e-10  # relative to max(|t|, |G(t)|) per unknown
 LOOP_ATOL = 1e-14  # [unit of the unknown] for unknowns at zero
 LOOP_MAX_ITERATIONS = 30
 LOOP_PERTURBATION = 1e-7  # relative forward-difference step of the Jacobian
+BRENT_MAX_ITERATIONS = 200  # of brentq on a bracket
 
 
 class LoopSolver:
@@ -128,7 +129,8 @@ class LoopSolver:
                     continue
                 low, high = sorted((value, candidate))
             try:
-                root = brentq(residual, low, high, args=(plan, time), xtol=LOOP_ATOL, rtol=LOOP_RTOL, maxiter=200)
+                root = brentq(residual, low, high, args=(plan, time), xtol=LOOP_ATOL, rtol=LOOP_RTOL,
+                              maxiter=BRENT_MAX_ITERATIONS)
             except (RuntimeError, ValueError) as exc:  # no convergence in maxiter, or a non-finite value
                 self._loop_failed(plan, time, abs(r), str(exc))
             r = residual(root, plan, time)  # the members evaluated at the root

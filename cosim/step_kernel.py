@@ -28,13 +28,15 @@ from pathlib import Path
 import numpy as np
 
 from .isolation import EVALUATE, GET, STEP, call_code
-from .loops import LoopPlan
+from .loops import (BRENT_MAX_ITERATIONS, LOOP_ATOL, LOOP_MAX_ITERATIONS, LOOP_PERTURBATION, LOOP_RTOL,
+                    LoopPlan)
 
 SOURCE = Path(__file__).resolve().with_name("native")
 BUILD_ROOT = Path(__file__).resolve().parent.parent / "build" / "native"
 
 # op codes, conditions, gather sources, element types and return codes of step_kernel.c
-(GUARD, HISTORY, EXTRAPOLATE, GATHER, PUT, MARK, SET, GET_OP, STEP2, STEP3, ROW, FINITE, PYTHON) = range(1, 14)
+(GUARD, HISTORY, EXTRAPOLATE, GATHER, PUT, MARK, SET, GET_OP, STEP2, STEP3, ROW, FINITE, PYTHON, LOOP,
+ FINITE_BUFFER) = range(1, 16)
 WHEN_EVERY, WHEN_MID_READ, WHEN_END_OF_STEP, WHEN_RECORD = range(1, 5)
 SOURCE_POINTER, SOURCE_OUTPUTS, SOURCE_STALE = range(3)
 FMI3_CALL = 0x100
@@ -60,7 +62,9 @@ class State(ctypes.Structure):
         ("n_signals", ctypes.c_int64), ("n_continuous", ctypes.c_int64), ("stage_row", _p),
         ("row_length", ctypes.c_int64), ("block", _p), ("capacity", ctypes.c_int64), ("fill", ctypes.c_int64),
         ("written", ctypes.c_int64), ("call_marker", _p), ("step_marker", _p), ("n_ops", ctypes.c_int64),
-        ("ops", ctypes.POINTER(Op)), ("failed_op", ctypes.c_int64), ("status", ctypes.c_int64)]
+        ("ops", ctypes.POINTER(Op)), ("failed_op", ctypes.c_int64), ("status", ctypes.c_int64),
+        ("loop_rtol", ctypes.c_double), ("loop_atol", ctypes.c_double), ("loop_perturbation", ctypes.c_double),
+        ("loop_max_iterations", ctypes.c_int64), ("brent_max_iterations", ctypes.c_int64), ("brentq", _p)]
 
 
 # -- the library --
@@ -121,6 +125,34 @@ def _build(folder: Path, target: Path) -> None:
     shutil.rmtree(work, ignore_errors=True)
 
 
+def scipy_brentq() -> int | None:
+    """The address of the compiled brentq that scipy.optimize.brentq runs (scipy's Cython API to it,
+    scipy.optimize.cython_optimize), so that a loop solved here gives the bits LoopSolver gives; None
+    where this scipy has no such API (loops are then solved in Python)."""
+    try:
+        from scipy.optimize.cython_optimize import _zeros
+
+        capsule = _zeros.__pyx_capi__["brentq"]
+        api = ctypes.pythonapi
+        api.PyCapsule_GetName.restype, api.PyCapsule_GetName.argtypes = ctypes.c_char_p, [ctypes.py_object]
+        api.PyCapsule_GetPointer.restype, api.PyCapsule_GetPointer.argtypes = _p, [ctypes.py_object, ctypes.c_char_p]
+        name = api.PyCapsule_GetName(capsule)
+        if not name.startswith(b"double (") or name.count(b",") != 7:  # (f, xa, xb, args, xtol, rtol, iter, out)
+            return None
+        return api.PyCapsule_GetPointer(capsule, name)
+    except (ImportError, AttributeError, KeyError, ValueError):
+        return None
+
+
+def _brentq() -> int | None:
+    if not _brentq_address:
+        _brentq_address.append(scipy_brentq())
+    return _brentq_address[0]
+
+
+_brentq_address: list = []
+
+
 def _address(array: np.ndarray) -> int:
     return array.ctypes.data
 
@@ -158,6 +190,8 @@ class StepKernel:
         ex = execution
         self._slaves = [c for c in ex.components if _kernel_slave(c)]
         self.state = st = State()  # before the program: its Python calls read the step from it
+        st.loop_rtol, st.loop_atol, st.loop_perturbation = LOOP_RTOL, LOOP_ATOL, LOOP_PERTURBATION
+        st.loop_max_iterations, st.brent_max_iterations, st.brentq = LOOP_MAX_ITERATIONS, BRENT_MAX_ITERATIONS, _brentq()
         self._compile()
         self.ops = (Op * len(self._ops))(*self._ops)
         s = ex.settings
@@ -227,8 +261,7 @@ class StepKernel:
             self._op(FINITE)
         for plan in ex._schedule if ex._loops else ex._feedthrough_plan:
             if isinstance(plan, LoopPlan):
-                self._op(PYTHON)
-                self._python[len(self._ops) - 1] = lambda plan=plan: self._solve_loop(plan)
+                self._loop(plan)
                 continue
             comp, sources, inputs, _, output_signals, output_buffer = plan
             if len(sources):
@@ -244,6 +277,28 @@ class StepKernel:
             if ex._loops:
                 self._op(FINITE)
         self._op(FINITE)
+
+    def _loop(self, plan: LoopPlan) -> None:
+        """A loop of one torn signal whose members are all the kernel's: solved in C (scipy's brentq
+        for the bracket), and by Python's LoopSolver from the same start whenever the C solution
+        stops short (a failed call, a non-finite value, no convergence), which then says why; any
+        other loop: by Python."""
+        loop = len(self._ops)
+        self._op(PYTHON)
+        self._python[loop] = lambda: self._solve_loop(plan)
+        if len(plan.tear) != 1 or self.state.brentq is None or not all(_kernel_slave(m[0]) for m in plan.members):
+            return
+        self._ops[loop] = Op(code=LOOP, n=1, index=self._index(plan.tear))
+        for comp, sources, inputs, _, output_signals, output_buffer in plan.members:
+            if len(sources):
+                self._gather(SOURCE_OUTPUTS, sources, inputs)
+            self._mark(comp, EVALUATE)
+            self._set_inputs(comp, "t_next")
+            self._mark(comp, GET)
+            self._gets(comp, comp.output_transfers, "Get* of the outputs", "t_next")
+            self._put(output_signals, output_buffer)
+            self._op(FINITE_BUFFER, n=len(output_buffer), a=_address(output_buffer))
+        self._close(loop)
 
     def _op(self, code: int, **fields) -> Op:
         op = Op(code=code, **fields)

@@ -185,3 +185,52 @@ def test_without_the_library_the_python_loop_steps_and_says_why(test_fmus, tmp_p
 def test_auto_is_the_compiled_kernel_and_is_in_the_metadata(test_fmus, tmp_path):
     result = cosim.run(oscillator(tmp_path), {"simulation.stop": 0.01}, output=tmp_path / "out")
     assert result.kernel == "compiled" and cosim.read(tmp_path / "out").kernel == "compiled"
+
+
+FULL_OPERATION = ROOT / "scenarios" / "full_operation.toml"
+
+
+def count_python_loop_solutions(monkeypatch) -> list:
+    calls = []
+    solve = step_kernel.StepKernel._solve_loop
+    monkeypatch.setattr(step_kernel.StepKernel, "_solve_loop", lambda self, plan: (calls.append(plan), solve(self, plan)))
+    return calls
+
+
+def test_the_full_operation_with_its_loop_solved_in_c_steps_bit_identically(monkeypatch):
+    """Contact, cutting (the contact law's kinks and jumps: Newton, substitution and Brent on the
+    gear-cable loop), the strip's condition events: the loop solved in C, never handed to Python."""
+    calls = count_python_loop_solutions(monkeypatch)
+    python, compiled = run_both(FULL_OPERATION, {"simulation.stop": 1.5})
+    assert_identical(python, compiled)
+    assert python.fired_events and not calls
+
+
+def test_without_scipys_compiled_brentq_loops_are_solved_by_python(monkeypatch):
+    monkeypatch.setattr(step_kernel, "_brentq_address", [None])
+    calls = count_python_loop_solutions(monkeypatch)
+    python, compiled = run_both(DEFAULT, {"simulation.stop": 0.3})
+    assert_identical(python, compiled)
+    assert len(calls) == 300  # every communication point after the start
+
+
+@pytest.mark.parametrize("fault, by_python", [("", False), ("nonfinite_time = 0.05", True),
+                                              ("fail_phase = 4, fail_time = 0.05", False),
+                                              ("fail_phase = 5, fail_time = 0.05", False)])
+def test_a_loop_that_fails_in_c_gives_the_python_loops_error(test_fmus, monkeypatch, fault, by_python):
+    """Two feed-through FMUs in a loop (a.real_out -> b.real_in -> b.real_out -> a.real_in): a
+    non-finite output inside a pass hands the loop to Python's LoopSolver, from the same start, which
+    says why; a failing get or set (the FMU is in its error state then: nothing can be repeated) is
+    reported by the kernel as the Python loop reports it. The same error and rows as the Python
+    loop's. Jacobi: the first get of the outputs after a step is the loop's (Gauss-Seidel reads them
+    right after the step)."""
+    calls = count_python_loop_solutions(monkeypatch)
+    path = ROOT / "build" / "test_fmus" / "TypesFeedthrough.fmu"
+    text = ('connections = ["a.real_out -> b.real_in", "b.real_out -> a.real_in"]\n'
+            '[simulation]\nstop = 0.1\nstep = 0.01\nalgorithm = "jacobi"\n'
+            '[record]\nvariables = ["a.real_out", "b.real_out", "a.counter"]\n'
+            f'[components.a]\nfmu = "{path}"\nparameters = {{ real_gain = 0.5 }}\n'
+            f'[components.b]\nfmu = "{path}"\nparameters = {{ {fault} }}\n')
+    python, compiled = run_both(text)
+    assert_identical(python, compiled)
+    assert (len(calls) > 0) == by_python and python.ok == (not fault)

@@ -26,7 +26,10 @@ enum {
     OP_STEP3,             /* fmi3DoStep(t, m H), its terminate flag read */
     OP_ROW,               /* the staging row into the record chunk */
     OP_FINITE,            /* every signal finite */
-    OP_PYTHON             /* a Python call: back to Python */
+    OP_PYTHON,            /* a Python call: back to Python */
+    OP_LOOP,              /* an algebraic loop of one torn signal, solved here: the `skip` ops after it are
+                             one pass through its members (cosim/loops.py, LoopSolver._solve_scalar_loop) */
+    OP_FINITE_BUFFER      /* in a loop pass: a member's outputs a[0..n) finite, else the pass is abandoned */
 };
 
 enum { WHEN_EVERY = 1, WHEN_MID_READ, WHEN_END_OF_STEP, WHEN_RECORD };  /* OP_GUARD conditions */
@@ -73,7 +76,16 @@ typedef struct {
     int64_t n_ops;
     Op *ops;
     int64_t failed_op, status;  /* FAILED: the op and the FMI status */
+    /* the loop solver's constants (cosim/loops.py) and scipy's compiled brentq (NULL: loops are Python's) */
+    double loop_rtol, loop_atol, loop_perturbation;
+    int64_t loop_max_iterations, brent_max_iterations;
+    void *brentq;
 } State;
+
+/* scipy.optimize.cython_optimize's brentq: the compiled code scipy.optimize.brentq runs (Zeros/brentq.c) */
+typedef double (*Residual)(double, void *);
+typedef struct { int funcalls, iterations, error_num; double root; } BrentOutput;
+typedef double (*Brentq)(Residual, double, double, void *, double, double, int, BrentOutput *);
 
 static int holds(const State *s, const Op *op) {
     const int64_t k = s->k, m = op->m;
@@ -151,6 +163,151 @@ static int transfer(const Op *op) {
     if (op->flavor & FMI3_CALL)
         return ((Fmi3Transfer)op->function)(op->instance, op->vrs, (size_t)op->n_vr, op->values, (size_t)op->n_values);
     return ((Fmi2Transfer)op->function)(op->instance, op->vrs, (size_t)op->n_vr, op->values);
+}
+
+/* One pass of a loop's members: the torn value in, the members' feed-through (gathers, sets, gets,
+ * puts, their outputs finite), the value the loop gives back for it. `failed` 1: an output not finite
+ * or a NaN residual (Python then solves the loop itself, from the same start, and says why); 2: an FMI
+ * call failed (the FMU is in its error state now: the call is reported as the main loop reports one). */
+typedef struct {
+    State *s;
+    const Op *loop;
+    int failed;
+} LoopPass;
+
+static int run_basic(State *s, const Op *op);
+
+static double residual(double value, void *data) {
+    LoopPass *pass = (LoopPass *)data;
+    State *s = pass->s;
+    const Op *loop = pass->loop;
+    const intptr_t tear = loop->index[0];
+    int64_t i;
+    double r;
+    if (pass->failed) return 0.0;  /* abandoned: make brentq stop at once (f = 0 ends it) */
+    s->outputs[tear] = value;
+    for (i = 1; i <= loop->skip; i++) {
+        const int done = run_basic(s, loop + i);
+        if (done <= 0) {
+            pass->failed = done < 0 ? 2 : 1;
+            return 0.0;
+        }
+    }
+    r = s->outputs[tear] - value;
+    if (isnan(r)) {  /* scipy's brentq wrapper refuses a NaN */
+        pass->failed = 1;
+        return 0.0;
+    }
+    return r;
+}
+
+static double larger(double a, double b) { return b > a ? b : a; }  /* Python's max(a, b) */
+
+/* Newton from the last value until r changes sign, then Brent's method on the bracket: operation for
+ * operation LoopSolver._solve_scalar_loop, so that both give the same bits. 1: solved (the members
+ * evaluated at the solution); 0: Python is to solve it (no convergence, a non-finite value); -1: an
+ * FMI call failed (s->failed_op, s->status). */
+static int solve_scalar_loop(State *s, const Op *loop) {
+    LoopPass pass = {s, loop, 0};
+    const double rtol = s->loop_rtol, atol = s->loop_atol;
+    const double start = s->outputs[loop->index[0]];
+    double value = start, r, low = 0.0, high = 0.0;
+    int64_t iteration;
+    int bracketed = 0;
+    r = residual(value, &pass);
+    for (iteration = 0; iteration < s->loop_max_iterations && !pass.failed; iteration++) {
+        const double scale = larger(fabs(value), fabs(value + r));
+        double h, r_probe;
+        if (fabs(r) <= rtol * scale + atol) return 1;
+        h = s->loop_perturbation * larger(scale, atol);
+        r_probe = residual(value + h, &pass);
+        if ((r_probe > 0) != (r > 0)) {
+            low = value;
+            high = value + h;
+        } else {
+            const double slope = (r_probe - r) / h;
+            double candidate = slope != 0 ? value - r / slope : value + r;  /* no slope: a substitution */
+            double r_candidate = residual(candidate, &pass);
+            if ((r_candidate > 0) == (r > 0) && fabs(r_candidate) > 0.5 * fabs(r) && slope != 0) {
+                const double substituted = value + r;  /* Newton crawls at a kink: a substitution */
+                const double r_substituted = residual(substituted, &pass);
+                if ((r_substituted > 0) != (r > 0) || fabs(r_substituted) < fabs(r_candidate)) {
+                    candidate = substituted;
+                    r_candidate = r_substituted;
+                } else {
+                    residual(candidate, &pass);
+                }
+            }
+            if ((r_candidate > 0) == (r > 0)) {
+                value = candidate;
+                r = r_candidate;
+                continue;
+            }
+            low = value <= candidate ? value : candidate;
+            high = value <= candidate ? candidate : value;
+        }
+        bracketed = 1;
+        break;
+    }
+    if (pass.failed == 2) return -1;
+    if (pass.failed || !bracketed || s->brentq == NULL) goto python;
+    {
+        BrentOutput out = {0, 0, 0, 0.0};
+        const double root = ((Brentq)s->brentq)(residual, low, high, &pass, atol, rtol,
+                                                (int)s->brent_max_iterations, &out);
+        if (pass.failed == 2) return -1;
+        if (pass.failed || out.error_num != 0) goto python;
+        r = residual(root, &pass);
+        if (fabs(r) > rtol * larger(fabs(root), fabs(root + r)) + atol) {
+            /* a jump inside the bracket: the side with the smaller residual */
+            if (fabs(residual(root * (1 + rtol) + atol, &pass)) >= fabs(r)) residual(root, &pass);
+        }
+        if (pass.failed == 2) return -1;
+        if (!pass.failed) return 1;
+    }
+python:
+    s->outputs[loop->index[0]] = start;  /* Python starts where this started */
+    return 0;
+}
+
+/* The ops a loop pass is made of: 1 done; 0 an output not finite; -1 an FMI call failed (the op and
+ * its status in s->failed_op, s->status). */
+static int run_basic(State *s, const Op *op) {
+    int64_t j;
+    int status;
+    switch (op->code) {
+    case OP_GATHER: {
+        const double *from = op->flavor == SOURCE_OUTPUTS ? s->outputs : op->a;
+        for (j = 0; j < op->n; j++) op->b[j] = from[op->index[j]];
+        return 1;
+    }
+    case OP_PUT:
+        for (j = 0; j < op->n; j++) s->outputs[op->index[j]] = op->a[j];
+        return 1;
+    case OP_MARK:
+        *s->call_marker = op->mark;
+        return 1;
+    case OP_SET:
+        if ((op->flavor & 0xff) != AS_IN_PLACE) to_values(op);
+        status = transfer(op);
+        break;
+    case OP_GET:
+        status = transfer(op);
+        if (status <= 1 && (op->flavor & 0xff) != AS_IN_PLACE) from_values(op);
+        break;
+    case OP_FINITE_BUFFER:
+        for (j = 0; j < op->n; j++)
+            if (!isfinite(op->a[j])) return 0;
+        return 1;
+    default:
+        return 0;
+    }
+    if (status > 1) {
+        s->failed_op = op - s->ops;
+        s->status = status;
+        return -1;
+    }
+    return 1;
 }
 
 /* Run the program over macro steps s->k .. s->k_end - 1 from op s->op; the return code says why it
@@ -241,6 +398,18 @@ int cosim_run_steps(State *s) {
             case OP_PYTHON:
                 s->op = i;
                 return PYTHON;
+            case OP_LOOP:
+                switch (solve_scalar_loop(s, op)) {
+                case 0:  /* Python's LoopSolver takes it from the start */
+                    s->op = i;
+                    return PYTHON;
+                case -1:
+                    s->op = s->failed_op;
+                    return FAILED;
+                default:
+                    i += op->skip;
+                }
+                break;
             default:
                 break;
             }

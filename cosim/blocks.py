@@ -2,8 +2,9 @@
 exactly like FMUs.
 
 A block declares its variables once (:class:`VariableSpec` rows, like an FMU's variable table) and
-keeps all their values in one numpy array ``values``; its code reads and writes that array through
-integer indices fixed at construction, so a step builds no dict. A block is *sampled*: it computes
+keeps all their values in one list ``values`` of Python floats (arithmetic on them costs a fraction of
+numpy scalars' and gives the same doubles); its code reads and writes that list through integer
+indices fixed at construction, so a step builds no dict. A block is *sampled*: it computes
 its outputs in :meth:`PythonBlock.compute` at its sample instants (a multiple of the macro step)
 and holds them in between — the outputs are discrete-time signals, never extrapolated.
 
@@ -15,6 +16,7 @@ up (:func:`find_block`).
 from __future__ import annotations
 
 import math
+import operator
 
 import numpy as np
 
@@ -62,9 +64,9 @@ class PythonBlock(Component):
         specs = self.declared_variables()
         self.variables = {spec.name: spec for spec in specs}
         self.index = {spec.name: k for k, spec in enumerate(specs)}
-        self.values = np.array([spec.start or 0.0 for spec in specs], dtype=float)
+        self.values = [float(spec.start or 0.0) for spec in specs]
         self.feedthrough = dict(self.FEEDTHROUGH)
-        self._start_values = self.values.copy()
+        self._start_values = list(self.values)
         for spec_name, k in self.index.items():
             setattr(self, f"i_{spec_name}", k)  # integer indices for the subclass's compute()
 
@@ -73,9 +75,10 @@ class PythonBlock(Component):
     def bind(self, inputs, outputs, output_buffer, recorded, record_buffer):
         self.inputs, self.outputs = list(inputs), list(outputs)
         self.input_values = np.zeros(len(inputs))
-        self._in_idx = np.array([self.index[n] for n in inputs], dtype=np.intp)
-        self._out_idx = np.array([self.index[n] for n in outputs], dtype=np.intp)
-        self._rec_idx = np.array([self.index[n] for n in recorded], dtype=np.intp)
+        self._in_idx = [self.index[n] for n in inputs]
+        self._out_idx = [self.index[n] for n in outputs]
+        self._rec_idx = [self.index[n] for n in recorded]
+        self._pick_outputs, self._pick_recorded = _picker(self._out_idx), _picker(self._rec_idx)
         self.output_values = output_buffer
         self.record_values = record_buffer
 
@@ -88,7 +91,7 @@ class PythonBlock(Component):
         self._period = period if period > 0 else 0.0
         self._next_sample = start_time
         self.start(start_time)
-        np.put(self.values, self._in_idx, self.input_values)
+        self._take_inputs()
         self._sample(start_time)
 
     def set_value(self, name, value, time):
@@ -102,11 +105,16 @@ class PythonBlock(Component):
             if self._period:
                 self._next_sample = self.start_time + self._period * (
                     math.floor((time - self.start_time) / self._period + 0.5) + 1)
-        self.values.take(self._out_idx, out=self.output_values)
+        self.output_values[:] = self._pick_outputs(self.values)
+
+    def _take_inputs(self):
+        values = self.values
+        for k, value in zip(self._in_idx, self.input_values.tolist()):  # Python floats
+            values[k] = value
 
     def evaluate(self, time):
         self._calls.value = self._mark_evaluate
-        self.values.put(self._in_idx, self.input_values)
+        self._take_inputs()
         self._sample(time)
 
     def do_step(self, time, step):
@@ -116,7 +124,7 @@ class PythonBlock(Component):
         pass
 
     def record(self):
-        self.values.take(self._rec_idx, out=self.record_values)
+        self.record_values[:] = self._pick_recorded(self.values)
 
     def reset(self):
         self.values[:] = self._start_values
@@ -132,6 +140,16 @@ class PythonBlock(Component):
     def compute(self, time: float) -> None:
         """Read inputs from self.values, write outputs and locals into it."""
         raise NotImplementedError
+
+
+def _picker(indices: list[int]):
+    """values -> the tuple of values[k] for k in indices (operator.itemgetter: one C call)."""
+    if len(indices) > 1:
+        return operator.itemgetter(*indices)
+    if indices:
+        k = indices[0]
+        return lambda values: (values[k],)
+    return lambda values: ()
 
 
 def clamp(value: float, limit: float) -> float:

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .blocks import PythonBlock
 from .isolation import EVALUATE, GET, STEP, call_code
 from .loops import (BRENT_MAX_ITERATIONS, LOOP_ATOL, LOOP_MAX_ITERATIONS, LOOP_PERTURBATION, LOOP_RTOL,
                     LoopPlan)
@@ -185,6 +186,8 @@ class StepKernel:
         self.execution, self.lib = execution, lib
         self._ops: list[Op] = []
         self._python: dict[int, object] = {}  # op index -> the Python call the kernel returns for
+        self._python_calls: dict[int, list] = {}  # PYTHON op index -> the calls it makes, in order
+        self._joinable: int | None = None  # the PYTHON op the next Python call may join
         self._errors: dict[int, tuple] = {}  # op index -> (slave, what) for a failed call
         self._keep: list = []  # index arrays the ops point into
         ex = execution
@@ -193,6 +196,8 @@ class StepKernel:
         st.loop_rtol, st.loop_atol, st.loop_perturbation = LOOP_RTOL, LOOP_ATOL, LOOP_PERTURBATION
         st.loop_max_iterations, st.brent_max_iterations, st.brentq = LOOP_MAX_ITERATIONS, BRENT_MAX_ITERATIONS, _brentq()
         self._compile()
+        for index, calls in self._python_calls.items():
+            self._python[index] = calls[0] if len(calls) == 1 else _in_order(tuple(calls))
         self.ops = (Op * len(self._ops))(*self._ops)
         s = ex.settings
         chunk = ex.chunk
@@ -306,10 +311,12 @@ class StepKernel:
         return op
 
     def _guard(self, when: int, m: int) -> int:
+        self._joinable = None
         self._op(GUARD, flavor=when, m=m)
         return len(self._ops) - 1
 
     def _close(self, guard: int) -> None:
+        self._joinable = None
         self._ops[guard].skip = len(self._ops) - guard - 1
 
     def _index(self, array) -> int:
@@ -328,11 +335,23 @@ class StepKernel:
     def _mark(self, comp, phase: int) -> None:
         self._op(MARK, mark=call_code(comp.position, phase))
 
-    def _call(self, method, at_next: bool = False) -> None:
-        """A Python call the kernel returns for: method(), or method(t_k+1) (a feed-through evaluation)."""
+    def _python_call(self, call) -> None:
+        """A Python call the kernel returns for; one right after another (nothing in between, no guard
+        opened or closed) joins it: one return to Python runs both."""
+        if self._joinable is not None and self._joinable == len(self._ops) - 1:
+            self._python_calls[self._joinable].append(call)
+            return
         self._op(PYTHON)
+        self._joinable = len(self._ops) - 1
+        self._python_calls[self._joinable] = [call]
+
+    def _call(self, method, at_next: bool = False) -> None:
+        """method(), or method(t_k+1) (a feed-through evaluation), in Python; a Python block's no-op
+        (PythonBlock's do_step and read_outputs: a sampled block changes at its evaluations) is left out."""
+        if getattr(method, "__func__", None) in NO_OPS:
+            return
         state = self.state
-        self._python[len(self._ops) - 1] = (lambda: method(state.t0 + (state.k + 1) * state.H)) if at_next else method
+        self._python_call((lambda: method(state.t0 + (state.k + 1) * state.H)) if at_next else method)
 
     def _record(self, comp) -> None:
         if _kernel_slave(comp):
@@ -351,9 +370,9 @@ class StepKernel:
 
     def _step(self, comp, m: int) -> None:
         if not _kernel_slave(comp):  # a Python block: do_step(t_k, m H), as the master calls it
-            self._op(PYTHON)
-            state, H = self.state, self.execution.settings.step
-            self._python[len(self._ops) - 1] = lambda: comp.do_step(state.t0 + state.k * state.H, m * H)
+            if getattr(comp.do_step, "__func__", None) not in NO_OPS:
+                state, H = self.state, self.execution.settings.step
+                self._python_call(lambda: comp.do_step(state.t0 + state.k * state.H, m * H))
             return
         self._mark(comp, STEP)
         self._set_inputs(comp, "t")
@@ -469,6 +488,16 @@ class StepKernel:
         _, what, when = error
         comp._now = t if when == "t" else st.t0 + (st.k + 1) * st.H
         comp._failed(status, what, comp._now)
+
+
+def _in_order(calls: tuple):
+    def run_all():
+        for call in calls:
+            call()
+    return run_all
+
+
+NO_OPS = {PythonBlock.do_step, PythonBlock.read_outputs}  # what a sampled block does between evaluations
 
 
 def _kernel_slave(comp) -> bool:

@@ -374,7 +374,12 @@ def run_on_a_terminal(args: list[str], timeout: float = 600) -> tuple[int, str]:
 
 
 def test_compare_runs_on_the_pool_and_on_dask_with_progress_and_resume(tmp_path):
-    jump = ROOT / "scenarios" / "constant_force_stiffness_jump.toml"
+    # the jump scenario to 2.5 s (its stiffness jump at 2 s and the settling after it): the claims are
+    # the executors', not the scenario's length
+    jump = tmp_path / "constant_force_stiffness_jump.toml"
+    text = (ROOT / "scenarios" / "constant_force_stiffness_jump.toml").read_text()
+    assert "\nstop = 4.0\n" in text and "\ntime = 2.0\n" in text
+    jump.write_text(text.replace("\nstop = 4.0\n", "\nstop = 2.5\n"))
     base = [sys.executable, "-m", "cosim.cli", "compare", str(jump), "-n", "2", "--controllers",
             "rls_impedance,pid_force", "-j", "2"]
     code, terminal = run_on_a_terminal(base + ["-o", str(tmp_path / "pool")])

@@ -258,16 +258,25 @@ def _shown(path: Path) -> str:
         return str(path)
 
 
+_MODEL_DATA: dict = {}  # (path, mtime, size) -> _model_data's answer: every scenario load asks for every model's
+
+
 def _model_data(toml_path: Path) -> tuple[str, tuple[int, ...]]:
-    """A model's identifier and the FMI versions it builds as, from its variables.toml."""
+    """A model's identifier and the FMI versions it builds as, from its variables.toml (read again
+    whenever the file changed)."""
     try:
+        stat = toml_path.stat()
+        key = (str(toml_path), stat.st_mtime_ns, stat.st_size)
+        if key in _MODEL_DATA:
+            return _MODEL_DATA[key]
         data = tomllib.loads(toml_path.read_text())
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise BuildError(f"{toml_path}: {exc}") from exc
     identifier = data.get("model", {}).get("identifier")
     if not (isinstance(identifier, str) and identifier.isascii() and identifier.isidentifier()):
         raise BuildError(f"{toml_path}: [model] identifier must be a C identifier, got {identifier!r}")
-    return identifier, fmi_versions_of(toml_path, data.get("model", {}))
+    _MODEL_DATA[key] = answer = (identifier, fmi_versions_of(toml_path, data.get("model", {})))
+    return answer
 
 
 def _identifier(toml_path: Path) -> str:

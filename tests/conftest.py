@@ -66,8 +66,23 @@ def pytest_configure(config):
     tempfile.tempdir = session_tmp
 
 
+def pytest_collection_modifyitems(session, config, items):
+    """The monolithic references start computing on the second core once their tests are collected,
+    and their tests run last: the other tests run meanwhile."""
+    import references
+
+    needing = [item for item in items if item.path.name == "test_convergence.py"]
+    if needing and hasattr(config, "_cosim_session_tmp"):
+        references.BACKGROUND.append(references.Background(config._cosim_session_tmp / "references"))
+        items[:] = [item for item in items if item.path.name != "test_convergence.py"] + needing
+
+
 @pytest.hookimpl(trylast=True)  # after pytest's own sessionfinish (tmp_path retention)
 def pytest_sessionfinish(session, exitstatus):
+    import references
+
+    while references.BACKGROUND:  # killed if the session ends before it is done; its folder removed
+        references.BACKGROUND.pop().stop()
     config = session.config
     tmpdir = getattr(config, "_cosim_session_tmp", None)
     if tmpdir is None:

@@ -13,10 +13,8 @@ import numpy as np
 import pytest
 
 import cosim
-from cosim.fmu_build import ensure_built
-from cosim.wirestripper.controllers import PositionFeed
-from cosim.wirestripper.reference import CableHistory, Plant, simulate_closed_loop
-from modelica import simulate_modelica
+import references
+from cosim.wirestripper.reference import CableHistory
 
 ROOT = Path(__file__).resolve().parent.parent
 OPEN_LOOP = ROOT / "scenarios" / "open_loop.toml"
@@ -29,10 +27,7 @@ FINE = {"gear.solver_step": 1e-5, "cable.solver_step": 2.5e-5, "motor.solver_ste
 
 @pytest.fixture(scope="module")
 def open_loop_reference():
-    harness = ("model Harness WireStripperPlant plant(u_supply = 2.0, cable(solver_step = 2.5e-5)); "
-               "end Harness;")
-    # (rumoca 0.10.2's sampler consistency check fails at rtol 1e-10 with this many samples)
-    ref = simulate_modelica(harness, "Harness", 1.0, 1e-4, rtol=1e-8, atol=1e-11)
+    ref = references.load("open_loop")  # rumoca's solution of WireStripperPlant.mo (tests/references.py)
     assert ref["plant.cable.cut_depth"][-1] > 1e-3  # the blade reached the insulation and cuts
     return ref
 
@@ -93,13 +88,8 @@ def test_gauss_seidel_converges_too(open_loop_reference):
 
 @pytest.fixture(scope="module")
 def closed_loop_reference():
-    motor, gear, cable = ensure_built(["ServoMotor", "GearTrain", "CablePlant"])
-    plant = Plant.from_fmus(motor, gear, cable, cable={"insulation_thickness": 3.3e-3, "cutting": True})
-    controller = PositionFeed("controller")
-    controller.set_value("feed_speed", 2e-3, 0.0)
-    controller.set_value("target_position", 2.6e-3, 0.0)
-    controller._start_values[:] = controller.values
-    return plant, simulate_closed_loop(plant, controller, 1.5, 1e-3)
+    """The plant's equations and their monolithic solution (tests/references.py)."""
+    return references.closed_loop_plant(), references.load("closed_loop")
 
 
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])

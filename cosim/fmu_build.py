@@ -5,7 +5,8 @@ A *model set* is a source directory whose subfolders each hold one model of the 
 
     <set>/<folder>/<Model>.mo      the model in Modelica: the readable specification
     <set>/<folder>/model.c         its equations for the shared framework (the hooks of fmu_framework.h;
-                                   the optional model_on_call only with ``[model] on_call = true``)
+                                   the optional model_on_call only with ``[model] on_call = true``,
+                                   model_exact_step only with ``[solver] method = "exact"``)
     <set>/<folder>/variables.toml  the variable table; ``[model] identifier`` names the FMU
     <set>/<folder>/README.md       a short readme
 
@@ -143,6 +144,8 @@ def generate_header(table: ModelTable, token: str) -> str:
         f"#define N_STATES_ALLOC {max(1, len(table.states))}",
         f"#define MODEL_FEEDTHROUGH {1 if table.feedthrough else 0}",
         f"#define MODEL_ON_CALL {1 if table.on_call else 0} /* [model] on_call: model.c defines model_on_call */",
+        f"#define MODEL_EXACT_STEP {1 if table.exact_step else 0} "
+        "/* [solver] method = \"exact\": model.c defines model_exact_step */",
         "",
     ]
     if any(v.fmi3_only for v in table.variables):  # include fmu_framework.h first: it defines FwBinary
@@ -368,20 +371,25 @@ def _instantiation_token(table: ModelTable, model_c: bytes, fmi_version: int) ->
     return "{" + str(uuid.UUID(digest.hexdigest()[:32])) + "}"
 
 
-# a definition of the optional hook in model.c (a line that starts it)
+# a definition of an optional hook in model.c (a line that starts it)
 _ON_CALL_DEFINITION = re.compile(rb"^[ \t]*FwStatus[ \t]+model_on_call[ \t]*\(", re.MULTILINE)
+_EXACT_STEP_DEFINITION = re.compile(rb"^[ \t]*int[ \t]+model_exact_step[ \t]*\(", re.MULTILINE)
 
 
-def _check_on_call(table: ModelTable, model_c: bytes) -> None:
-    """model.c defines model_on_call exactly when its table says ``[model] on_call = true``: a hook the
-    framework would never call, or a call of one not defined, is an error of the model folder."""
-    defined = _ON_CALL_DEFINITION.search(model_c) is not None
+def _check_optional_hooks(table: ModelTable, model_c: bytes) -> None:
+    """model.c defines model_on_call exactly when its table says ``[model] on_call = true``, and
+    model_exact_step exactly when it says ``[solver] method = "exact"``: a hook the framework would never
+    call, or a call of one not defined, is an error of the model folder."""
     where = f"{_shown(table.folder)}/"
-    if defined and not table.on_call:
-        raise BuildError(f"{where}model.c defines model_on_call, but variables.toml does not say "
-                         "[model] on_call = true (the framework would never call it)")
-    if table.on_call and not defined:
-        raise BuildError(f"{where}variables.toml says [model] on_call = true, but model.c defines no model_on_call")
+    for hook, declared, line in (("model_on_call", table.on_call, "[model] on_call = true"),
+                                 ("model_exact_step", table.exact_step, '[solver] method = "exact"')):
+        pattern = _ON_CALL_DEFINITION if hook == "model_on_call" else _EXACT_STEP_DEFINITION
+        defined = pattern.search(model_c) is not None
+        if defined and not declared:
+            raise BuildError(f"{where}model.c defines {hook}, but variables.toml does not say {line} "
+                             "(the framework would never call it)")
+        if declared and not defined:
+            raise BuildError(f"{where}variables.toml says {line}, but model.c defines no {hook}")
 
 
 def _stage(folder: Path, staging: Path, fmi_version: int) -> ModelTable:
@@ -390,7 +398,7 @@ def _stage(folder: Path, staging: Path, fmi_version: int) -> ModelTable:
     if refused:
         raise BuildError(refused)
     model_c = (folder / "model.c").read_bytes()
-    _check_on_call(table, model_c)
+    _check_optional_hooks(table, model_c)
     token = _instantiation_token(table, model_c, fmi_version)
     sources = staging / "sources"
     sources.mkdir(parents=True)

@@ -29,6 +29,13 @@ defines the optional hook ``model_on_call`` (``fmu_framework.h``), which the fra
 each FMI call it carries out; without it (``false``, the default) the model defines no such hook and
 every call goes on as if it had returned FW_OK.
 
+``[solver]`` gives the framework's two generated parameters their defaults: ``method`` ``"rk4"``
+(default), ``"sdirk3"`` or ``"exact"`` (``solver_method`` 1, 2, 3) and ``step`` (``solver_step`` [s]).
+``"exact"`` says that ``model.c`` defines the optional hook ``model_exact_step`` (``fmu_framework.h``):
+the model's own exact solution over a whole doStep (``solver_step`` is then not used), its default;
+``solver_method`` then accepts 3 besides the framework's RK4 and SDIRK3, which stay selectable. A model
+without it declares ``solver_method`` in [1, 2].
+
 :mod:`cosim.fmu_build` generates the C sources and (through :mod:`cosim.fmu_xml`) the model
 description from the checked table.
 """
@@ -42,7 +49,7 @@ from pathlib import Path
 
 from .units import UNITS
 
-SOLVER_METHODS = {"rk4": 1, "sdirk3": 2}
+SOLVER_METHODS = {"rk4": 1, "sdirk3": 2, "exact": 3}
 
 FMI2_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 FMI3_ONLY_TYPES = ("Float32", "Int8", "UInt8", "Int16", "UInt16", "UInt32", "Int64", "UInt64", "Binary")
@@ -124,6 +131,7 @@ class ModelTable:
     enumerations: dict[str, list[str]] = field(default_factory=dict)  # declared type -> item names
     fmi_versions: tuple[int, ...] = FMI_VERSIONS  # what it builds as ([model] fmi)
     on_call: bool = False  # model.c defines the hook model_on_call ([model] on_call)
+    exact_step: bool = False  # model.c defines the hook model_exact_step ([solver] method = "exact")
 
     @property
     def states(self) -> list[Variable]:
@@ -323,10 +331,15 @@ def load_table(folder: Path) -> ModelTable:
             raise BuildError(f"{path}: 'time' is the name of FMI 3.0's independent variable: rename the variable")
     # every model has the framework's two solver parameters
     method = solver.get("method", "rk4")
+    if method not in SOLVER_METHODS:
+        raise BuildError(f"{path}: [solver] method must be one of {', '.join(map(repr, SOLVER_METHODS))}, "
+                         f"got {method!r}")
+    exact = method == "exact"
     variables.append(
         Variable(
             "solver_step", "Real", "parameter", "fixed",
-            "internal integrator substep; the macro step is split into ceil(H/solver_step) equal substeps",
+            "internal integrator substep; the macro step is split into ceil(H/solver_step) equal substeps"
+            + (" (not used by solver_method 3, the exact step over the whole macro step)" if exact else ""),
             # min: declared as accepted (an FMI min is inclusive, so "positive" alone would declare 0);
             # 1 ns is a judgement: a 1 ms macro step in a million substeps
             unit="s", start=float(solver.get("step", 1e-5)), positive=True, min=1e-9,
@@ -335,8 +348,9 @@ def load_table(folder: Path) -> ModelTable:
     variables.append(
         Variable(
             "solver_method", "Integer", "parameter", "fixed",
-            "internal integrator: 1 = explicit RK4, 2 = L-stable SDIRK3 (Alexander) with Newton",
-            start=float(SOLVER_METHODS[method]), min=1, max=2,
+            "internal integrator: 1 = explicit RK4, 2 = L-stable SDIRK3 (Alexander) with Newton"
+            + (", 3 = the model's exact solution over each macro step (inputs held)" if exact else ""),
+            start=float(SOLVER_METHODS[method]), min=1, max=3 if exact else 2,
         )
     )
     names = [v.name for v in variables]
@@ -356,4 +370,5 @@ def load_table(folder: Path) -> ModelTable:
         enumerations=enumerations,
         fmi_versions=versions,
         on_call=on_call,
+        exact_step=exact,
     )

@@ -154,6 +154,37 @@ def test_the_hook_model_on_call_is_optional_and_declared_in_the_table(tmp_path):
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
 
 
+def test_the_hook_model_exact_step_is_optional_and_declared_by_the_solver_method(tmp_path):
+    """model.c defines model_exact_step exactly when variables.toml says [solver] method = "exact", which
+    the header passes on (MODEL_EXACT_STEP) and which lets solver_method declare 3; either without the other
+    is refused before anything is compiled, and so is a method the framework does not know."""
+    motor = load_table(MODELS_SRC / "servo_motor")
+    assert "#define MODEL_EXACT_STEP 1 " in generate_header(motor, "{t}")
+    assert next(v for v in motor.variables if v.name == "solver_method").max == 3
+    gear = load_table(MODELS_SRC / "gear_train")
+    assert "#define MODEL_EXACT_STEP 0 " in generate_header(gear, "{t}")
+    assert next(v for v in gear.variables if v.name == "solver_method").max == 2
+    folder = tmp_path / "set" / "mass"
+    shutil.copytree(TEST_MODELS / "mass", folder)
+    model_c, table = folder / "model.c", folder / "variables.toml"
+    original, original_table = model_c.read_text(), table.read_text()
+    model_c.write_text(original + "\nint model_exact_step(ModelInstance *m, double t, double h, double *x) {\n"
+                       "    return 1;\n}\n")
+    with pytest.raises(BuildError, match=r"model\.c defines model_exact_step, but variables\.toml does not say "
+                                         r"\[solver\] method = \"exact\""):
+        build_fmu(folder, tmp_path / "out")
+    model_c.write_text(original)
+    assert 'method = "rk4"' in original_table
+    table.write_text(original_table.replace('method = "rk4"', 'method = "exact"'))
+    with pytest.raises(BuildError, match=r"says \[solver\] method = \"exact\", but model\.c defines no "
+                                         r"model_exact_step"):
+        build_fmu(folder, tmp_path / "out")
+    table.write_text(table.read_text().replace('method = "exact"', 'method = "euler"'))
+    with pytest.raises(BuildError, match=r"\[solver\] method must be one of 'rk4', 'sdirk3', 'exact', got 'euler'"):
+        load_table(folder)
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
 def test_test_models_build_into_their_own_folder_and_validate(test_fmus):
     assert sorted(test_fmus) == TEST_MODEL_IDS
     messages = []

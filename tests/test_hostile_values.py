@@ -135,12 +135,13 @@ RK4_REAL_LIMIT = 2.785293563405282  # where |1 + z + z^2/2 + z^3/6 + z^4/24| = 1
 
 def test_a_motor_substep_beyond_rk4_stability_is_refused_with_the_reason(fmu_instance):
     limit = RK4_REAL_LIMIT * L / R  # 0.30 ms
-    failed, messages = fmu_instance("ServoMotor", initialize=False).initialization_errors({"solver_step": 1e-3})
+    failed, messages = fmu_instance("ServoMotor", initialize=False).initialization_errors(
+        {"solver_method": 1, "solver_step": 1e-3})
     assert failed, "a 1 ms RK4 substep diverged to i = -2e97 A: it must be refused"
     message = next(m for m in messages if "'solver_step'" in m)
     assert "unstable" in message and f"{limit:g}" in message and "SDIRK3" in message, message
     # just below the limit it is stable: the current settles to (u - k_emf w) / R
-    stable = fmu_instance("ServoMotor", solver_step=0.99 * limit, u=5.0, w=100.0)
+    stable = fmu_instance("ServoMotor", solver_method=1, solver_step=0.99 * limit, u=5.0, w=100.0)
     stable.step(1e-3, 20)
     assert stable.get("i") == pytest.approx((5.0 - 23.4e-3 * 100.0) / R, rel=1e-6)
 
@@ -149,6 +150,10 @@ def test_the_implicit_solver_has_no_substep_limit(fmu_instance):
     motor = fmu_instance("ServoMotor", solver_step=1e-3, solver_method=2, u=5.0, w=100.0)
     motor.step(1e-3, 20)
     assert motor.get("i") == pytest.approx((5.0 - 23.4e-3 * 100.0) / R, rel=1e-6)
+    # nor has the exact step (the default), which does not use solver_step: the RK4 limit is RK4's alone
+    exact = fmu_instance("ServoMotor", solver_step=1e-3, u=5.0, w=100.0)
+    exact.step(1e-3, 20)
+    assert exact.get("i") == pytest.approx((5.0 - 23.4e-3 * 100.0) / R, rel=1e-12)
 
 
 def test_the_compliant_mesh_under_rk4_is_refused_beyond_its_stability(fmu_instance):

@@ -85,6 +85,7 @@ static FwStatus set_start_values(ModelInstance *m) {
 /* Back to the instantiated state with the start values (instantiation and reset). */
 static FwStatus start_over(ModelInstance *m) {
     fw_free_owned(&m->v);
+    memset(&m->step_cache, 0, sizeof m->step_cache);
     m->time = m->start_time = m->stop_time = 0.0;
     m->stop_time_defined = 0;
     m->end_time = INFINITY;
@@ -143,6 +144,14 @@ static int set_by_user(const VariableInfo *info) {
 
 static FwStatus check_all_parameters(ModelInstance *m) {
     size_t k, e;
+    /* before the table's range (whose max is 2 for a model without the exact step): the reason first */
+    if (m->v.solver_method == SOLVER_EXACT && !MODEL_EXACT_STEP) {
+        fw_log(m, FW_ERROR,
+               "invalid value 3 for variable 'solver_method': this model has no exact step (its model.c defines "
+               "no model_exact_step, its variables.toml does not say [solver] method = \"exact\"): 1 (RK4) or "
+               "2 (SDIRK3) expected");
+        return FW_ERROR;
+    }
     for (k = 0; k < N_VARIABLES; k++) {
         const VariableInfo *info = &fw_variables[k];
         if (!set_by_user(info) || fw_owned(info)) continue;
@@ -150,9 +159,10 @@ static FwStatus check_all_parameters(ModelInstance *m) {
             if (fw_check_limits(m, info, fw_number_at(fw_field(&m->v, info), info->type, e)) != FW_OK)
                 return FW_ERROR;
     }
-    if (m->v.solver_method != SOLVER_RK4 && m->v.solver_method != SOLVER_SDIRK3) {
-        fw_log(m, FW_ERROR, "invalid value %d for variable 'solver_method': 1 (RK4) or 2 (SDIRK3) expected",
-               m->v.solver_method);
+    if (m->v.solver_method != SOLVER_RK4 && m->v.solver_method != SOLVER_SDIRK3 &&
+        !(MODEL_EXACT_STEP && m->v.solver_method == SOLVER_EXACT)) {
+        fw_log(m, FW_ERROR, "invalid value %d for variable 'solver_method': 1 (RK4), 2 (SDIRK3)%s expected",
+               m->v.solver_method, MODEL_EXACT_STEP ? " or 3 (exact)" : "");
         return FW_ERROR;
     }
     return model_check_parameters(m) == FW_OK ? FW_OK : FW_ERROR;

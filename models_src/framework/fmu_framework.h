@@ -5,8 +5,9 @@
  *                       (the ModelVariables struct, value references, start values, limits),
  *                       model_table.c and modelDescription.xml, so they can never disagree;
  *   - model.c         : the equations, through the six hooks declared at the end of this file, and
- *                       the optional seventh, model_on_call, when variables.toml says
- *                       `[model] on_call = true`.
+ *                       the optional ones: model_on_call when variables.toml says
+ *                       `[model] on_call = true`, model_exact_step when it says
+ *                       `[solver] method = "exact"`.
  *
  * The framework owns everything else, in layers:
  *   - fmu_framework.c : the instance, independent of the FMI version: its start values, its state
@@ -16,7 +17,7 @@
  *   - fmu_memory.c    : the memory of String and Binary variables;
  *   - fmu_state.c     : FMU state save/restore/serialization;
  *   - fmu_solver.c    : the fixed-substep integrator (explicit RK4 or L-stable SDIRK3) whose substep is
- *                       the parameter `solver_step`;
+ *                       the parameter `solver_step`, or the model's own exact step over a whole doStep;
  *   - fmi2_api.c      : the FMI 2.0 Co-Simulation functions, thin wrappers of fmu_core.h;
  *   - fmi3_api.c      : the FMI 3.0 Co-Simulation functions, the same over the same core.
  * An FMU carries the core and one of the two FMI layers. This header is what a model sees; it names no
@@ -105,7 +106,21 @@ typedef enum {
     MODEL_FATAL           /* free only */
 } ModelState;
 
-enum { SOLVER_RK4 = 1, SOLVER_SDIRK3 = 2 };
+/* solver_method: the framework's integrators, and SOLVER_EXACT, the model's own solution over a whole doStep
+ * (model_exact_step; only a model that defines it accepts it) */
+enum { SOLVER_RK4 = 1, SOLVER_SDIRK3 = 2, SOLVER_EXACT = 3 };
+
+/* What model_exact_step may keep between doSteps so as not to recompute what depends only on the step
+ * size and parameters (an exponential): `key` what it was computed from, `value` the results, `valid` 0
+ * until the model fills it. Zero at instantiation and reset; not part of an FMU state (never saved,
+ * restored or serialized). Whatever a model keeps here must therefore be a pure function of its key,
+ * recomputed whenever the key differs, so that no result depends on it: a restored FMU state replays bit
+ * for bit whatever the cache held. */
+typedef struct {
+    double key[4];
+    double value[4];
+    int valid;
+} FwStepCache;
 
 typedef struct ModelInstance ModelInstance;
 
@@ -128,6 +143,7 @@ struct ModelInstance {
     long steps_completed;        /* doSteps that reached their communication point */
     int outputs_stale;           /* inputs or tunable parameters changed since the outputs were computed */
     ModelVariables v;            /* every variable of the table, by name; Strings, Binaries owned by the framework */
+    FwStepCache step_cache;      /* model_exact_step's own (see FwStepCache): no FMU state */
 };
 
 /* Log through the environment's callback; debug messages (FW_OK) only when logging is on. */
@@ -163,7 +179,7 @@ void fw_set_binary(ModelInstance *m, FwBinary *field, const unsigned char *data,
  * substep. */
 void fw_terminate_at(ModelInstance *m, double t_end, const char *reason);
 
-/* ---- hooks each model.c implements (model_on_call only when it asks for it) ------------------- */
+/* ---- hooks each model.c implements (model_on_call and model_exact_step only when it asks for them) */
 
 /* Check parameter values beyond the table's min/max/positive; log and return FW_ERROR naming the
  * variable and value when one is invalid. Called at the end of initialization and whenever a tunable
@@ -213,5 +229,19 @@ typedef enum {
  * enters the error or fatal state (an instantiation returns no instance); log why first, a failure
  * left unexplained gets a generic message. */
 FwStatus model_on_call(ModelInstance *m, FwCall call, const char *function, const VariableInfo *variable);
+
+/* ---- the optional hook: model_exact_step --------------------------------------------------------
+ * Only a model whose variables.toml says `[solver] method = "exact"` defines it (the build refuses a
+ * definition without that line, and the line without a definition); the generated model_variables.h then
+ * has MODEL_EXACT_STEP 1, the table's solver_method accepts 3 (SOLVER_EXACT, the model's default) and
+ * the framework's RK4 (1) and SDIRK3 (2) stay selectable, for comparisons. A model without it refuses
+ * solver_method 3 at the end of initialization, saying so.
+ *
+ * With solver_method 3 a doStep is ONE call over the whole step h (solver_step is not used): advance the
+ * states x (order of N_STATES) from t to t + h by the exact solution of model_derivatives' equations with
+ * the inputs held (as FMI holds them over a step), then model_after_substep runs once. It may keep work in
+ * m->step_cache (see FwStepCache), nothing else of the instance; return 0 when it cannot (the doStep then
+ * fails, as with a non-finite state). */
+int model_exact_step(ModelInstance *m, double t, double h, double *x);
 
 #endif

@@ -1,5 +1,6 @@
 /* The fixed-substep integrator of the shared framework (see fmu_core.h, fw_integrate): explicit RK4
- * or Alexander's L-stable SDIRK3 with simplified Newton, the substep the parameter `solver_step`. C99. */
+ * or Alexander's L-stable SDIRK3 with simplified Newton, the substep the parameter `solver_step`; or
+ * (solver_method 3) the model's own exact step over the whole span (model_exact_step). C99. */
 #include <math.h>
 #include <string.h>
 
@@ -154,17 +155,36 @@ static int sdirk3_step(const ModelInstance *m, double t, double h, double *x, It
     return 1;
 }
 
+#if MODEL_EXACT_STEP
+static int exact_step(ModelInstance *m, double t, double h, double *x) {
+    return model_exact_step(m, t, h, x) && all_finite(x);
+}
+#else
+/* refused at initialization (fmu_framework.c): never reached */
+static int exact_step(ModelInstance *m, double t, double h, double *x) {
+    (void)m;
+    (void)t;
+    (void)h;
+    (void)x;
+    return 0;
+}
+#endif
+
 /* One substep; a failed Newton iteration is retried as two half substeps. */
 static int substep(ModelInstance *m, double t, double h, double *x, int depth, IterationMatrix *im) {
     double trial[N_STATES_ALLOC];
     int ok;
     memcpy(trial, x, sizeof trial);
-    ok = m->v.solver_method == SOLVER_RK4 ? rk4_step(m, t, h, trial) : sdirk3_step(m, t, h, trial, im);
+    switch (m->v.solver_method) {
+    case SOLVER_RK4: ok = rk4_step(m, t, h, trial); break;
+    case SOLVER_EXACT: ok = exact_step(m, t, h, trial); break;
+    default: ok = sdirk3_step(m, t, h, trial, im); break;
+    }
     if (ok) {
         memcpy(x, trial, sizeof trial);
         return 1;
     }
-    if (m->v.solver_method == SOLVER_RK4 || depth >= MAX_SUBSTEP_HALVINGS) return 0;
+    if (m->v.solver_method != SOLVER_SDIRK3 || depth >= MAX_SUBSTEP_HALVINGS) return 0;
     return substep(m, t, 0.5 * h, x, depth + 1, im) && substep(m, t + 0.5 * h, 0.5 * h, x, depth + 1, im);
 }
 
@@ -174,7 +194,8 @@ static int substep(ModelInstance *m, double t, double h, double *x, int depth, I
 FwStatus fw_integrate(ModelInstance *m, double t0, double h, double t1, double *reached) {
     double x[N_STATES_ALLOC];
     IterationMatrix im;
-    long n_sub = (long)ceil(h / m->v.solver_step - 1e-9), k;
+    /* the exact step spans the whole doStep: solver_step is not used */
+    long n_sub = m->v.solver_method == SOLVER_EXACT ? 1 : (long)ceil(h / m->v.solver_step - 1e-9), k;
     double dt;
     if (n_sub < 1) n_sub = 1;
     dt = h / (double)n_sub;

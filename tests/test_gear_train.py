@@ -283,3 +283,105 @@ def test_fmu_validates_without_feedthrough():
         # but the true blade position feeds through from the force (the axial chain deflects under it)
         expected = ["tau", "f"] if unknown.variable.name == "x" else []
         assert [d.name for d in unknown.dependencies] == expected, unknown.variable.name
+
+
+# ---- the default numerics against an independent solution (issue 14) -------------------------------------
+
+
+def _gear_parameters() -> dict[str, float]:
+    return {v.name: float(v.start) for v in read_model_description(gear()).modelVariables
+            if v.causality == "parameter" and v.type in ("Real", "Integer") and v.start is not None}
+
+
+def quasi_static_rhs(p: dict[str, float]):
+    """GearTrain.mo's quasi-static mesh (mesh_model 1) written again here in Python, independently of
+    model.c: state (phi, w), inputs (tau, f)."""
+    lever = p["lead"] / (2 * math.pi)
+    j_eq = p["J_motor"] + (p["J_gear"] + p["m_carriage"] * lever**2) / p["ratio"] ** 2
+    w_reg = p["v_reg"] * p["ratio"] / lever
+
+    def rhs(_t, y, tau, f):
+        phi, w = y
+        v = lever * w / p["ratio"]
+        x_nut = p["x_start"] + lever * phi / p["ratio"]
+        stop = 0.0
+        if x_nut > p["x_max"]:
+            stop = p["k_stop"] * (x_nut - p["x_max"]) + p["d_stop"] * v
+        elif x_nut < p["x_min"]:
+            stop = p["k_stop"] * (x_nut - p["x_min"]) + p["d_stop"] * v
+        sgn_v = math.tanh(v / p["v_reg"])
+        nut = f + p["c_carriage"] * v + p["F_coulomb"] * sgn_v + stop
+        screw = lever * nut + lever * (1 / p["eta_screw"] - 1) * abs(nut) * sgn_v
+        pinion = screw / p["ratio"]
+        load = pinion + (1 / p["eta_gear"] - 1) * abs(pinion) * math.tanh(w / w_reg)
+        return [w, (tau - p["b_motor"] * w - load) / j_eq]
+
+    return rhs
+
+
+def independent_solution(tau, f, H=1e-3, **params):
+    """phi, w after every step of H with tau, f held over it: scipy's Radau at rtol 1e-10."""
+    from scipy.integrate import solve_ivp
+
+    p = {**_gear_parameters(), **params}
+    rhs, y, rows = quasi_static_rhs(p), [0.0, 0.0], [[0.0, 0.0]]
+    for k, (tk, fk) in enumerate(zip(tau, f)):
+        sol = solve_ivp(rhs, (k * H, (k + 1) * H), y, method="Radau", rtol=1e-10, atol=[1e-12, 1e-9],
+                        args=(float(tk), float(fk)))
+        assert sol.success, sol.message
+        y = sol.y[:, -1]
+        rows.append(list(y))
+    return np.array(rows)
+
+
+def motor_driven_inputs(fmu_instance, voltages, wall=None, k_wall=0.0, **gear_params):
+    """(tau, f) per 1 ms step of the ServoMotor and a GearTrain coupled as a master couples them, the
+    voltage piecewise constant [(seconds, volts)], against a wall k_wall (x - wall)+: torques that the
+    back-EMF limits, as in operation (a constant torque on the gear alone runs away into the end stop)."""
+    motor, drive = fmu_instance("ServoMotor"), fmu_instance("GearTrain", **gear_params)
+    tau_rows, f_rows = [], []
+    for seconds, volts in voltages:
+        for _ in range(int(round(seconds / 1e-3))):
+            w, x = drive.values("w", "x")
+            tau = motor.get("tau")
+            f = max(0.0, k_wall * (x - wall)) if wall is not None else 0.0
+            motor.set_values(u=volts, w=w)
+            drive.set_values(tau=tau, f=f)
+            motor.step(1e-3)
+            drive.step(1e-3)
+            tau_rows.append(tau)
+            f_rows.append(f)
+    return np.array(tau_rows), np.array(f_rows)
+
+
+PROFILES = {
+    # 12 V from rest: the free run (16 mm/s), into a 1e6 N/m wall at 2 mm, stalled there (~1390 N), held by
+    # the self-locking screw at 0 V, backed out at -12 V
+    "free run, stall, self-locking, back out": dict(voltages=[(0.3, 12.0), (0.1, 0.0), (0.2, -12.0)], wall=2e-3,
+                                                   k_wall=1e6),
+    # a cutting-like load: 2 V against a 1e5 N/m spring at 1 mm (tens of newtons), then 4 V (~100 N)
+    "load ramp to the cutting forces": dict(voltages=[(0.3, 2.0), (0.3, 4.0)], wall=1e-3, k_wall=1e5),
+}
+
+
+@pytest.mark.parametrize("name", PROFILES)
+def test_default_numerics_keep_the_accuracy_the_study_chose(fmu_instance, name):
+    """The quasi-static mesh at its DEFAULT integrator and substep (SDIRK3, 100 us), its inputs changed
+    every 1 ms step, against the same equations solved by scipy (Radau, rtol 1e-10): the accuracy that
+    scripts/numerics_study.py measured and README.md states is kept: the blade's rigid-chain travel within
+    0.1 um, about an encoder count (measured 0.012 um on both profiles; the study: 0.24 um over the full
+    operation; the cable decides at 10-50 um), the motor speed within 5e-5 of its largest value (measured
+    4e-6). A wrong friction or efficiency term, or a 1 % inertia error, misses both by far."""
+    tau, f = motor_driven_inputs(fmu_instance, **PROFILES[name])
+    s = fmu_instance("GearTrain")
+    assert s.get("solver_step") == 1e-4 and s.get("solver_method") == 2
+    rows = [s.values("phi", "w")]
+    for tk, fk in zip(tau, f):
+        s.set_values(tau=float(tk), f=float(fk))
+        s.step(1e-3)
+        rows.append(s.values("phi", "w"))
+    fmu_rows, reference = np.array(rows), independent_solution(tau, f)
+    travel = L / RATIO * (fmu_rows[:, 0] - reference[:, 0])  # [m] the rigid chain's position error
+    speed = np.max(np.abs(fmu_rows[:, 1] - reference[:, 1])) / np.max(np.abs(reference[:, 1]))
+    assert np.max(np.abs(travel)) <= 1e-7, np.max(np.abs(travel))
+    assert speed <= 5e-5, speed

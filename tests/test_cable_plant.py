@@ -349,3 +349,39 @@ def test_invalid_parameters_are_rejected(fmu_instance, name, value):
     assert failed
     # a message names the variable (as a word: not "x_max" within "x_max_reached") and its value
     assert any(re.search(rf"\b{name}\b", m) and f"{value:g}" in m for m in messages), messages
+
+
+def _feed_through_the_layer(instance, h=1e-3):
+    """The blade fed at 10 mm/s (10 um per 1 ms step) from the surface until the cut is through, then
+    held 2 um back, as the force controller backs off when the force jumps at the break-through (the
+    full operation did so): the outputs after each step."""
+    rows, x, through = [], GAP, 0
+    while through < 20:
+        instance.set("x", float(x))
+        instance.step(h)
+        rows.append(instance.values("f", "cut_depth", "conductor_damage"))
+        if through or instance.get("residue") == 0.0:
+            x = x - 2e-6 if not through else x
+            through += 1
+        else:
+            x += 10e-6
+    return np.array(rows)
+
+
+def test_the_default_substep_keeps_the_history_of_a_fine_reference(fmu_instance):
+    """The history is committed at every substep end, with the blade held over the macro step: the
+    substeps of one step iterate the commit at one position (the compliance frozen over each; an element
+    that stops yielding, the cut at the break-through, hands the rest of the approach to the next one,
+    the strands' dent, at the next commit). The default 0.1 ms (10 commits per 1 ms step) agrees with a
+    1 us substep through the cut, the break-through and the dent of the strands within 1e-6 N and 1e-12 m
+    (measured 1e-12 N and 0 m; 250 us: 1.6e-5 N); one commit per 1 ms step does not: the strands' dent of
+    the break-through step is never committed once the blade backs off, and the force stays 330 N too
+    high (why the substep is not the macro step; scripts/numerics_study.py)."""
+    assert fmu_instance("CablePlant").get("solver_step") == 1e-4
+    default = _feed_through_the_layer(fmu_instance("CablePlant", cutting=True))
+    fine = _feed_through_the_layer(fmu_instance("CablePlant", cutting=True, solver_step=1e-6))
+    coarse = _feed_through_the_layer(fmu_instance("CablePlant", cutting=True, solver_step=1e-3))
+    assert fine[-1, 1] > T_INS - 0.1e-3 and fine[-1, 2] > 1e-6  # cut through, the strands dented
+    assert np.max(np.abs(default[:, 0] - fine[:, 0])) <= 1e-6
+    assert np.max(np.abs(default[:, 1:] - fine[:, 1:])) <= 1e-12
+    assert np.max(np.abs(coarse[:, 0] - fine[:, 0])) > 100.0

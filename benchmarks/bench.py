@@ -1,21 +1,35 @@
 """Benchmarks of the cosim master (run: `.venv/bin/python benchmarks/bench.py`).
 
-Writes benchmarks/RESULTS.md (a table with the machine's description) and benchmarks/results.json.
-Every ratio compares commands measured in the same run, alternating, with the median of REPEATS
-repeats each, because this machine is shared and noisy. Wall times exclude loading the FMUs
-(extraction, instantiation) on every side: they time the simulation loop.
+Writes benchmarks/RESULTS.md (tables, every target met or missed, and why a target is missed, the text
+computed from the numbers) and benchmarks/results.json. Every ratio compares commands measured in the
+same run, alternating, with the median of REPEATS repeats each (BENCH_REPEATS, default 5), because this
+machine is shared and noisy. Wall times exclude loading the FMUs (extraction, instantiation) on every
+side: they time the simulation loop.
 
-Rows:
-- the open-loop chain of the three plant FMUs (constant voltage, 13 s at 1 ms, Jacobi): our master
-  against libcosim (libcosimpy; same FMUs, connections and step) and against a plain loop over FMPy's
-  convenience setReal/doStep/getReal;
-- the closed loop with the RLS-impedance controller (the full-operation scenario): wall time,
-  real-time factor, microseconds per macro step and their split into FMU calls, controller and
-  recording (timers around each call in a separate instrumented run; the split is applied to the
-  uninstrumented time);
-- one FMU (GearTrain) stepped by our slave against a native C loop over the same binary;
-- sweep throughput with 1 and 2 local workers and a Dask LocalCluster, and the scaling;
-- peak memory of a 13 s run recording every variable and of a 1000-run sweep summary.
+    .venv/bin/python benchmarks/bench.py                      # every section
+    .venv/bin/python benchmarks/bench.py --only chain --quick # one section (or several: chain,closed)
+    .venv/bin/python benchmarks/bench.py --only chain --out /tmp/x.md --json /tmp/x.json --no-merge
+    .venv/bin/python benchmarks/bench.py --render             # RESULTS.md from results.json, measuring nothing
+
+Sections (--only takes their names, comma-separated; a run of some sections merges them into the last
+results.json unless --no-merge, so that RESULTS.md stays whole):
+- chain: the cheap chain, N = 1, 5, 10 instances of the benchmark model Gain (benchmarks/models/gain/,
+  y = k u, no states, built by cosim.fmu_build), y of one into u of the next, 10 s at 1 ms, Jacobi:
+  our master (simulation.kernel "python" and "compiled"; no recording, and recording every output),
+  libcosim (libcosimpy), Ecos (ecospy) and a native C loop (chain_loop.c) with the same FMI calls,
+  each run in a fresh process pinned to one core (taskset -c BENCH_CORE, default 1), the contenders
+  alternating; microseconds per FMU-step and the ratios ours / Ecos and ours / libcosim per N;
+- closed: the closed loop with the RLS-impedance controller (the full-operation scenario) recording
+  every variable, each run a fresh pinned process: wall time, real-time factor, microseconds per macro
+  step and their split into FMU calls, controller and recording (timers around each call in a separate
+  instrumented run, python kernel; the split is applied to the uninstrumented time);
+- sweep: runs per minute of a sweep of the full operation (BENCH_SWEEP_FULL_RUNS runs, default 40, over
+  the insulation thickness, a process pool of 2 workers), and where a run's time goes;
+- openloop: the open-loop chain of the three plant FMUs (constant voltage, 13 s at 1 ms, Jacobi): our
+  master against libcosim and a plain loop over FMPy's convenience setReal/doStep/getReal (in-process);
+- onefmu: one FMU (GearTrain) stepped by our slave against a native C loop over the same binary;
+- memory: peak memory of a 13 s run recording every variable and of a 1000-run sweep summary;
+- sweeps: throughput of the default scenario (2 s) with 1 and 2 local workers and a Dask LocalCluster.
 """
 
 from __future__ import annotations
@@ -37,11 +51,10 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import cosim  # noqa: E402
+from bench_report import KERNELS, N_STEPS, OURS_CHAIN, SECTIONS, STEP, STOP, render  # noqa: E402
 from cosim.fmu_build import ensure_built  # noqa: E402
 
 REPEATS = int(os.environ.get("BENCH_REPEATS", "5"))
-STOP, STEP = 13.0, 1e-3
-N_STEPS = int(round(STOP / STEP))
 OPEN_LOOP = ROOT / "scenarios" / "open_loop.toml"
 FULL_OPERATION = ROOT / "scenarios" / "full_operation.toml"
 CONNECTIONS = [("motor", "tau", "gear", "tau"), ("gear", "w", "motor", "w"), ("gear", "x", "cable", "x"),
@@ -133,30 +146,74 @@ def fmpy_plain_open_loop(paths) -> float:
 
 # ---- the closed loop -----------------------------------------------------------------------------
 
-def closed_loop_split() -> dict:
-    """Shares of the step time (timers around every component call)."""
+def closed_loop_split(overrides: dict | None = None) -> dict:
+    """Shares of the step time (timers around every component call) of the full operation with
+    `overrides`. The timers wrap the components' methods before the Execution binds them (its step
+    plans keep the bound methods they were given), and the record chunk's add and flush after."""
     from cosim.blocks import PythonBlock
     from cosim.master import Execution
     from cosim.runner import instantiate, structure_of
 
-    structure = structure_of(FULL_OPERATION)
-    execution = Execution(structure, instantiate(structure))
+    structure = structure_of(FULL_OPERATION, overrides)
+    components = instantiate(structure)
     buckets = {"fmu": 0, "controller": 0, "recording": 0}
+    clock = time.perf_counter_ns
+
+    def timed(fn, bucket):
+        def wrapper(*args, **kwargs):
+            t0 = clock()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                buckets[bucket] += clock() - t0
+        return wrapper
+
+    for comp in components.values():
+        kind = "controller" if isinstance(comp, PythonBlock) else "fmu"
+        for method in ("do_step", "read_outputs", "evaluate", "set_value", "save_state", "restore_state"):
+            if hasattr(comp, method):
+                setattr(comp, method, timed(getattr(comp, method), kind))
+        comp.record = timed(comp.record, "recording")
+    execution = Execution(structure, components)
+    execution.chunk.add = timed(execution.chunk.add, "recording")
+    execution.chunk.flush = timed(execution.chunk.flush, "recording")
+    started = clock()
+    try:
+        execution.run()
+    finally:
+        execution.close()
+    total = clock() - started
+    shares = {k: v / total for k, v in buckets.items()}
+    shares["master"] = 1.0 - sum(shares.values())
+    return shares
+
+
+def closed_loop_split_compiled(overrides: dict | None = None) -> dict:
+    """Shares of the step time of the full operation with the compiled kernel: timers around its C
+    calls (the FMUs' calls, the loop's solution, the exchange: one share, the C side cannot be split
+    from Python), around the Python calls it returns for (the blocks; a loop handed to Python), and
+    around the record chunk's flushes to the sink; the rest is the master's Python."""
+    from cosim.master import Execution
+    from cosim.runner import instantiate, structure_of
+
+    structure = structure_of(FULL_OPERATION, {**(overrides or {}), "simulation.kernel": "compiled"})
+    execution = Execution(structure, instantiate(structure))
+    kernel = execution._kernel
+    buckets = {"kernel": 0, "blocks": 0, "recording": 0}
     clock = time.perf_counter_ns
 
     def timed(fn, bucket):
         def wrapper(*args):
             t0 = clock()
-            out = fn(*args)
-            buckets[bucket] += clock() - t0
-            return out
+            try:
+                return fn(*args)
+            finally:
+                buckets[bucket] += clock() - t0
         return wrapper
 
-    for comp in execution.components:
-        kind = "controller" if isinstance(comp, PythonBlock) else "fmu"
-        for method in ("do_step", "read_outputs", "evaluate"):
-            setattr(comp, method, timed(getattr(comp, method), kind))
-        comp.record = timed(comp.record, "recording")
+    kernel._run_steps = timed(kernel._run_steps, "kernel")
+    kernel._python = {index: timed(call, "blocks") for index, call in kernel._python.items()}
+    execution.chunk.flush = timed(execution.chunk.flush, "recording")
     started = clock()
     try:
         execution.run()
@@ -249,11 +306,301 @@ def sweep_throughput() -> dict:
             "dask_vs_pool_slowdown_pct": 100.0 * (1.0 - rates["Dask LocalCluster, 2 workers"] / two)}
 
 
-def main() -> int:
-    paths = dict(zip(("motor", "gear", "cable"), ensure_built(["ServoMotor", "GearTrain", "CablePlant"])))
-    results: dict = {"machine": machine(), "repeats": REPEATS,
-                     "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
-    print("open loop (alternating)...", file=sys.stderr)
+# ---- pinned workers: each measurement a fresh interpreter on one core -----------------------------
+
+CORE = int(os.environ.get("BENCH_CORE", "1"))
+BENCH_MODELS = ROOT / "benchmarks" / "models"  # the benchmark model set (Gain), built by cosim.fmu_build
+
+
+def pinned(task: dict) -> dict:
+    """Run `task` (a contender's measurement) in a fresh interpreter pinned to CORE; its JSON answer."""
+    out = subprocess.run(["taskset", "-c", str(CORE), sys.executable, str(Path(__file__).resolve()), "--worker",
+                          json.dumps(task)], cwd=ROOT, text=True, capture_output=True)
+    lines = out.stdout.strip().splitlines()
+    if out.returncode != 0 or not lines:
+        return {"error": f"exit {out.returncode}: {(out.stderr or out.stdout).strip()[-600:]}"}
+    return json.loads(lines[-1])
+
+
+def with_kernel(kernel: str | None, overrides: dict) -> dict:
+    """`overrides` with simulation.kernel = kernel (None: cosim's default, "auto")."""
+    return overrides if kernel is None else {**overrides, "simulation.kernel": kernel}
+
+
+def run_or_unavailable(scenario, overrides: dict):
+    """cosim.run, or {"unavailable": why} when the compiled kernel cannot be built on this machine."""
+    from cosim.step_kernel import KernelUnavailable
+
+    try:
+        return cosim.run(scenario, overrides, write_files=False)
+    except KernelUnavailable as exc:
+        return {"unavailable": str(exc)}
+
+
+# ---- the cheap chain ---------------------------------------------------------------------------------
+
+CHAIN_N = (1, 5, 10)
+CHAIN_STOP, CHAIN_STEP = 10.0, 1e-3
+CHAIN_STEPS = int(round(CHAIN_STOP / CHAIN_STEP))
+# contender -> its task (without n); the cosim rows name the kernel, a None kernel is cosim's default
+CHAIN_CONTENDERS = {
+    "ours, python kernel (no recording)": {"kind": "cosim", "kernel": "python", "record": "none"},
+    "ours, compiled kernel (no recording)": {"kind": "cosim", "kernel": "compiled", "record": "none"},
+    "ours, python kernel (recording every output)": {"kind": "cosim", "kernel": "python", "record": "outputs"},
+    "ours, python kernel, delayed feed-through (no recording)": {"kind": "cosim", "kernel": "python",
+                                                                 "record": "none", "feedthrough": "delayed"},
+    "libcosim (libcosimpy)": {"kind": "libcosim"},
+    "Ecos (ecospy)": {"kind": "ecos"},
+    "native C loop (chain_loop.c)": {"kind": "native"},
+}
+
+
+def chain_fmu() -> Path:
+    return ensure_built(["Gain"], source_dir=BENCH_MODELS)[0]
+
+
+def chain_scenario(fmu: Path, n: int, record: str = "none", feedthrough: str | None = None) -> dict:
+    """n instances of the Gain FMU, y of f{i} into u of f{i+1} (f0's u keeps its start value 1.0)."""
+    simulation = {"stop": CHAIN_STOP, "step": CHAIN_STEP, "algorithm": "jacobi"}
+    if feedthrough:
+        simulation["feedthrough"] = feedthrough
+    return {"title": f"cheap chain of {n} Gain FMUs",
+            "connections": [f"f{i}.y -> f{i + 1}.u" for i in range(n - 1)],
+            "simulation": simulation,
+            "components": {f"f{i}": {"fmu": str(fmu)} for i in range(n)},
+            "record": {"variables": [] if record == "none" else ["*.y"]}}
+
+
+def chain_cosim(task: dict) -> dict:
+    """cosim.run's wall_time: perf_counter around Execution.run (the initialization of the instantiated
+    FMUs, the macro steps, the recording into memory); loading, instantiation and the frame are outside."""
+    scenario = chain_scenario(Path(task["fmu"]), task["n"], task["record"], task.get("feedthrough"))
+    result = run_or_unavailable(scenario, with_kernel(task["kernel"], {}))
+    if isinstance(result, dict):
+        return result
+    out = {"seconds": result.wall_time, "note": f"kernel: {result.kernel}"}
+    if task["record"] != "none":
+        out["last"] = float(result.frame[f"f{task['n'] - 1}.y"].iloc[-1])
+    return out
+
+
+def chain_libcosim(task: dict) -> dict:
+    """perf_counter around simulate_until (libcosim initializes the instantiated slaves at its first call)."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.WARNING)  # its debug lines would be timed too
+    execution = CosimExecution.from_step_size(step_size=int(round(CHAIN_STEP * 1e9)))
+    index = [execution.add_local_slave(CosimLocalSlave(fmu_path=task["fmu"], instance_name=f"f{i}"))
+             for i in range(task["n"])]
+    refs = {(v.name.decode() if isinstance(v.name, bytes) else v.name): v.reference
+            for v in execution.slave_variables(index[0])}
+    for i in range(task["n"] - 1):
+        execution.connect_real_variables(index[i], refs["y"], index[i + 1], refs["u"])
+    started = time.perf_counter()
+    assert execution.simulate_until(int(round(CHAIN_STOP * 1e9)))
+    elapsed = time.perf_counter() - started
+    return {"seconds": elapsed}
+
+
+def chain_ecos(task: dict) -> dict:
+    """perf_counter around init and step(CHAIN_STEPS) (the structure's models are loaded and instantiated
+    when the EcosSimulation is made, before)."""
+    from ecospy import EcosSimulation, EcosSimulationStructure
+
+    structure = EcosSimulationStructure()
+    for i in range(task["n"]):
+        structure.add_model(f"f{i}", task["fmu"])
+    for i in range(task["n"] - 1):
+        structure.make_real_connection(f"f{i}::y", f"f{i + 1}::u")
+    simulation = EcosSimulation(CHAIN_STEP, structure=structure)
+    try:
+        started = time.perf_counter()
+        assert simulation.init(0.0)
+        simulation.step(CHAIN_STEPS)
+        elapsed = time.perf_counter() - started
+        out = {"seconds": elapsed, "last": simulation.get_real(f"f{task['n'] - 1}::y")}
+        simulation.terminate()
+    finally:
+        simulation.free()
+    return out
+
+
+def build_chain_loop(fmu: Path, workdir: Path) -> dict:
+    """Compile chain_loop.c and extract the FMU's binary: the native contender's command."""
+    from fmpy import extract, read_model_description
+    import fmpy
+
+    md = read_model_description(str(fmu))
+    unzipdir = Path(extract(str(fmu), str(workdir / "gain")))
+    binary = next((unzipdir / "binaries").rglob(f"{md.coSimulation.modelIdentifier}.*"))
+    exe = workdir / "chain_loop"
+    include = Path(fmpy.__file__).parent / "c-code"
+    subprocess.check_call(["cc", "-O2", "-std=c99", "-Wall", f"-I{include}",
+                           str(ROOT / "benchmarks" / "chain_loop.c"), "-o", str(exe), "-ldl"])
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    return {"exe": str(exe), "binary": str(binary), "guid": md.guid, "vr_in": vr["u"], "vr_out": vr["y"]}
+
+
+def chain_native(native: dict, n: int) -> dict:
+    """clock_gettime(CLOCK_MONOTONIC) in C around the step loop alone (chain_loop.c)."""
+    args = ["taskset", "-c", str(CORE), native["exe"], native["binary"], native["guid"], str(n), str(CHAIN_STEPS),
+            repr(CHAIN_STEP), str(native["vr_in"]), str(native["vr_out"]), "1.0"]
+    us, last = subprocess.check_output(args, text=True).split()
+    return {"seconds": float(us) * n * CHAIN_STEPS * 1e-6, "last": float(last)}
+
+
+CHAIN_TIMING = {
+    "cosim": chain_cosim.__doc__, "libcosim": chain_libcosim.__doc__, "ecos": chain_ecos.__doc__,
+    "native": chain_native.__doc__,
+}
+
+
+def chain_section() -> dict:
+    fmu = chain_fmu()
+    times = {name: {str(n): [] for n in CHAIN_N} for name in CHAIN_CONTENDERS}
+    notes: dict[str, str] = {}
+    unavailable: dict[str, str] = {}
+    errors: dict[str, str] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        native = build_chain_loop(fmu, Path(tmp))
+        for repeat in range(REPEATS):
+            print(f"  chain repeat {repeat + 1}/{REPEATS}", file=sys.stderr)
+            for n in CHAIN_N:
+                for name, task in CHAIN_CONTENDERS.items():
+                    if name in unavailable:
+                        continue
+                    if task["kind"] == "native":
+                        out = chain_native(native, n)
+                    else:
+                        out = pinned({**task, "section": "chain", "n": n, "fmu": str(fmu)})
+                    if "unavailable" in out:
+                        unavailable[name] = out["unavailable"]
+                        continue
+                    if "error" in out:
+                        errors[f"{name}, N = {n}"] = out["error"]
+                        continue
+                    if "last" in out and abs(out["last"] - 1.0) > 1e-12:  # gain 1, input 1: every y is 1
+                        errors[f"{name}, N = {n}"] = f"the chain's last output is {out['last']!r}, not 1.0"
+                    if "note" in out:
+                        notes[name] = out["note"]
+                    times[name][str(n)].append(out["seconds"])
+    us = {name: {n: (1e6 * statistics.median(v) / (int(n) * CHAIN_STEPS) if v else None) for n, v in per_n.items()}
+          for name, per_n in times.items()}
+    ratios = {}
+    for kernel, name in OURS_CHAIN.items():
+        for other, key in (("Ecos (ecospy)", "ecos"), ("libcosim (libcosimpy)", "libcosim"),
+                           ("native C loop (chain_loop.c)", "native")):
+            ratios[f"{kernel}/{key}"] = {n: (us[name][n] / us[other][n] if us[name][n] and us[other][n] else None)
+                                         for n in us[name]}
+    return {"fmu": "Gain (benchmarks/models/gain: y = k u, no states)", "n": list(CHAIN_N), "steps": CHAIN_STEPS,
+            "stop_s": CHAIN_STOP, "step_s": CHAIN_STEP, "core": CORE, "repeats": REPEATS,
+            "us_per_fmu_step": us, "all_s": times, "ratios": ratios, "notes": notes, "unavailable": unavailable,
+            "errors": errors, "timing": CHAIN_TIMING}
+
+
+# ---- the closed loop, full recording -------------------------------------------------------------
+
+FULL_RECORDING = {"record.variables": ["*"]}
+
+
+def closed_cosim(task: dict) -> dict:
+    result = run_or_unavailable(FULL_OPERATION, with_kernel(task["kernel"], dict(FULL_RECORDING)))
+    if isinstance(result, dict):
+        return result
+    return {"seconds": result.wall_time, "columns": int(result.frame.shape[1]),
+            "simulated_s": float(result.simulated_time), "note": f"kernel: {result.kernel}"}
+
+
+def closed_split_task(task: dict) -> dict:
+    if task.get("kernel") == "compiled":
+        return {"shares": closed_loop_split_compiled(dict(FULL_RECORDING))}
+    return {"shares": closed_loop_split(with_kernel("python", dict(FULL_RECORDING)))}
+
+
+def closed_section() -> dict:
+    times = {kernel: [] for kernel in KERNELS}
+    notes, unavailable, errors, columns = {}, {}, {}, None
+    for repeat in range(REPEATS):
+        print(f"  closed loop repeat {repeat + 1}/{REPEATS}", file=sys.stderr)
+        for kernel in KERNELS:
+            if kernel in unavailable:
+                continue
+            out = pinned({"section": "closed", "kernel": kernel})
+            if "unavailable" in out:
+                unavailable[kernel] = out["unavailable"]
+            elif "error" in out:
+                errors[kernel] = out["error"]
+            else:
+                times[kernel].append(out["seconds"])
+                columns = out["columns"]
+                if "note" in out:
+                    notes[kernel] = out["note"]
+    rows = {}
+    for kernel, v in times.items():
+        if v:
+            wall = statistics.median(v)
+            rows[kernel] = {"wall_s": wall, "real_time_factor": STOP / wall, "us_per_step": 1e6 * wall / N_STEPS}
+    out = {"recorded_columns": columns, "kernels": rows, "all_s": times, "notes": notes, "unavailable": unavailable,
+           "errors": errors, "core": CORE, "repeats": REPEATS, "split_us_per_step": {}}
+    for kernel in rows:  # each kernel's shares from an instrumented run, applied to its median
+        split = pinned({"section": "closed_split", "kernel": kernel})
+        if "shares" in split:
+            out["split_us_per_step"][kernel] = {k: rows[kernel]["us_per_step"] * v for k, v in split["shares"].items()}
+        elif "error" in split:
+            errors[f"split, {kernel}"] = split["error"]
+    return out
+
+
+# ---- the sweep of the full operation ---------------------------------------------------------------
+
+SWEEP_FULL_RUNS = int(os.environ.get("BENCH_SWEEP_FULL_RUNS", "40"))
+SWEEP_FULL_WORKERS = 2
+
+
+def sweep_full_spec(n: int) -> dict:
+    """n runs of the full operation (13 s, its default recording) over the cable's insulation thickness."""
+    return {"scenario": str(FULL_OPERATION), "design": {"kind": "random", "n": n, "seed": 1},
+            "parameters": {"cable.insulation_thickness": {"min": 3.2e-3, "max": 3.4e-3}}}
+
+
+def sweep_full_section() -> dict:
+    """Runs per minute of one sweep of the full operation on a pool of 2 workers (wall time from the call
+    to its return: starting the workers, every run in its child process, the summary and the frames
+    written); the mean task time of a run in its worker (the child, the run, its analysis, its frame);
+    and the simulation alone (the median wall_time of REPEATS pinned runs with the default recording)."""
+    from cosim.sweep import sweep
+
+    with tempfile.TemporaryDirectory() as tmp:
+        started = time.perf_counter()
+        result = sweep(sweep_full_spec(SWEEP_FULL_RUNS), executor="pool", workers=SWEEP_FULL_WORKERS,
+                       folder=Path(tmp) / "s", progress=False)
+        elapsed = time.perf_counter() - started
+        summary = result.summary
+    ok = int((summary.status == "ok").sum())
+    simulated = []
+    for _ in range(REPEATS):
+        out = pinned({"section": "sweep_run"})
+        if "seconds" in out:
+            simulated.append(out["seconds"])
+    return {"runs": SWEEP_FULL_RUNS, "ok": ok, "workers": SWEEP_FULL_WORKERS, "elapsed_s": elapsed,
+            "runs_per_minute": 60.0 * SWEEP_FULL_RUNS / elapsed,
+            "task_mean_s": float(summary.wall_time_s.mean()),
+            "simulation_s": statistics.median(simulated) if simulated else None, "cores": os.cpu_count()}
+
+
+def sweep_run_task(task: dict) -> dict:
+    return {"seconds": cosim.run(FULL_OPERATION, write_files=False).wall_time}
+
+
+WORKER_TASKS = {"chain": lambda t: {"cosim": chain_cosim, "libcosim": chain_libcosim, "ecos": chain_ecos}[t["kind"]](t),
+                "closed": closed_cosim, "closed_split": closed_split_task, "sweep_run": sweep_run_task}
+
+
+# ---- the older sections ------------------------------------------------------------------------------
+
+def open_loop_section(paths) -> dict:
     variants = {
         "ours (Jacobi, recording cable.f)": lambda: ours_open_loop("one"),
         "ours (Jacobi, recording every input and output)": lambda: ours_open_loop("all"),
@@ -265,129 +612,110 @@ def main() -> int:
         for name, fn in variants.items():
             times[name].append(fn())
     medians = {name: statistics.median(v) for name, v in times.items()}
-    results["open_loop"] = {"median_s": medians, "all_s": times}
     ours = medians["ours (Jacobi, recording cable.f)"]
-    results["open_loop"]["ratio_ours_to_libcosim"] = ours / medians["libcosim (libcosimpy)"]
-    results["open_loop"]["ratio_ours_to_fmpy"] = ours / medians["FMPy convenience loop"]
+    return {"median_s": medians, "all_s": times, "ratio_ours_to_libcosim": ours / medians["libcosim (libcosimpy)"],
+            "ratio_ours_to_fmpy": ours / medians["FMPy convenience loop"]}
 
-    print("closed loop...", file=sys.stderr)
-    closed = [cosim.run(FULL_OPERATION, write_files=False).wall_time for _ in range(REPEATS)]
-    wall = statistics.median(closed)
-    shares = closed_loop_split()
-    results["closed_loop"] = {"wall_s": wall, "real_time_factor": STOP / wall, "us_per_step": 1e6 * wall / N_STEPS,
-                              "split_us_per_step": {k: 1e6 * wall / N_STEPS * v for k, v in shares.items()}}
 
-    print("one FMU against native...", file=sys.stderr)
+def one_fmu_section(paths) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         native, python_side = [], []
         for _ in range(REPEATS):
             native.append(native_loop_us(paths["gear"], Path(tmp)))
             python_side.append(ours_one_fmu_us(paths["gear"]))
             shutil.rmtree(Path(tmp) / "gear", ignore_errors=True)
-    results["one_fmu"] = {"native_us_per_step": statistics.median(native),
-                          "ours_us_per_step": statistics.median(python_side)}
-    results["one_fmu"]["ratio"] = results["one_fmu"]["ours_us_per_step"] / results["one_fmu"]["native_us_per_step"]
+    out = {"native_us_per_step": statistics.median(native), "ours_us_per_step": statistics.median(python_side)}
+    out["ratio"] = out["ours_us_per_step"] / out["native_us_per_step"]
+    return out
 
-    print("memory...", file=sys.stderr)
-    results["memory_mib"] = {
+
+def memory_section() -> dict:
+    return {
         "interpreter with cosim imported": peak_memory_mib("pass"),
         "13 s full operation recording every variable": peak_memory_mib(
             "r = cosim.run('scenarios/full_operation.toml', {'record.variables': ['*']}, write_files=False)\n"
             "print(r.frame.shape)"),
+        "1000-run sweep summary (runs of 0.05 s, pool of 2)": peak_memory_mib(
+            "import sys, tempfile\n"
+            f"sys.path.insert(0, {str(ROOT / 'benchmarks')!r})\n"
+            "from bench import sweep_spec\n"
+            "from cosim.sweep import sweep\n"
+            "with tempfile.TemporaryDirectory() as tmp:\n"
+            "    s = sweep(sweep_spec(1000, stop=0.05), executor='pool', workers=2, folder=tmp, progress=False).summary\n"
+            "    print(s.shape)"),
     }
-    print("sweeps...", file=sys.stderr)
-    results["sweep"] = sweep_throughput()
-    results["memory_mib"]["1000-run sweep summary (runs of 0.05 s, pool of 2)"] = peak_memory_mib(
-        "import sys, tempfile\n"
-        f"sys.path.insert(0, {str(ROOT / 'benchmarks')!r})\n"
-        "from bench import sweep_spec\n"
-        "from cosim.sweep import sweep\n"
-        "with tempfile.TemporaryDirectory() as tmp:\n"
-        "    s = sweep(sweep_spec(1000, stop=0.05), executor='pool', workers=2, folder=tmp, progress=False).summary\n"
-        "    print(s.shape)")
-    (ROOT / "benchmarks" / "results.json").write_text(json.dumps(results, indent=2))
-    (ROOT / "benchmarks" / "RESULTS.md").write_text(render(results))
-    print((ROOT / "benchmarks" / "RESULTS.md").read_text())
+
+
+RESULT_KEYS = {"chain": "chain", "closed": "closed_loop_full_recording", "sweep": "sweep_full_operation",
+               "openloop": "open_loop", "onefmu": "one_fmu", "memory": "memory_mib", "sweeps": "sweep"}
+
+
+def main(argv=None) -> int:
+    global REPEATS, SWEEP_RUNS, SWEEP_FULL_RUNS
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--only", help=f"comma-separated sections of {', '.join(SECTIONS)} (default: all)")
+    parser.add_argument("--quick", action="store_true",
+                        help="3 repeats (unless BENCH_REPEATS is set) and shorter sweeps (12 runs)")
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "RESULTS.md", help="the Markdown written")
+    parser.add_argument("--json", type=Path, default=ROOT / "benchmarks" / "results.json", help="the JSON written")
+    parser.add_argument("--no-merge", action="store_true",
+                        help="with --only: do not merge into the last results (the JSON at --json)")
+    parser.add_argument("--render", action="store_true", help="write --out from --json, measuring nothing")
+    args = parser.parse_args(argv)
+    if args.render:
+        args.out.write_text(render(json.loads(args.json.read_text())))
+        return 0
+    only = SECTIONS if not args.only else tuple(x.strip() for x in args.only.split(",") if x.strip())
+    unknown = [x for x in only if x not in SECTIONS]
+    if unknown:
+        parser.error(f"unknown section(s) {unknown}; the sections are {list(SECTIONS)}")
+    if args.quick:
+        if "BENCH_REPEATS" not in os.environ:
+            REPEATS = 3
+        if "BENCH_SWEEP_RUNS" not in os.environ:
+            SWEEP_RUNS = 12
+        if "BENCH_SWEEP_FULL_RUNS" not in os.environ:
+            SWEEP_FULL_RUNS = 12
+    results: dict = {}
+    if args.only and not args.no_merge and args.json.is_file():
+        results = json.loads(args.json.read_text())
+        results["merged"] = True
+    results.update({"machine": machine(), "repeats": REPEATS, "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+                    "sections_measured": list(only), "quick": bool(args.quick)})
+    results.setdefault("merged", False)
+    paths = None
+    if {"openloop", "onefmu"} & set(only):
+        paths = dict(zip(("motor", "gear", "cable"), ensure_built(["ServoMotor", "GearTrain", "CablePlant"])))
+    elif {"closed", "sweep", "memory", "sweeps"} & set(only):
+        ensure_built()  # the plant FMUs the scenarios need, built outside every timing
+    for section in only:
+        print(f"{section}...", file=sys.stderr)
+        if section == "chain":
+            value = chain_section()
+        elif section == "closed":
+            value = closed_section()
+        elif section == "sweep":
+            value = sweep_full_section()
+        elif section == "openloop":
+            value = open_loop_section(paths)
+        elif section == "onefmu":
+            value = one_fmu_section(paths)
+        elif section == "memory":
+            value = memory_section()
+        else:
+            value = sweep_throughput()
+        results[RESULT_KEYS[section]] = value
+    args.json.write_text(json.dumps(results, indent=2))
+    args.out.write_text(render(results))
+    print(args.out.read_text())
     return 0
 
 
-def render(r: dict) -> str:
-    m = r["machine"]
-    ol, cl, one = r["open_loop"], r["closed_loop"], r["one_fmu"]
-    lines = [
-        "# Benchmark results",
-        "",
-        f"Written by `benchmarks/bench.py` from its run of {r.get('date', 'unknown date')}.",
-        f"Machine: {m['cpu']}, {m['cores']} cores, {m['memory']}; Python {m['python']}, numpy {m['numpy']}; "
-        f"{m['platform']}. Medians of {r['repeats']} alternating repeats; the machine is shared.",
-        "",
-        "## Open-loop chain of the three plant FMUs (2 V, 13 s at 1 ms, 13,000 macro steps)",
-        "",
-        "| master | median wall [s] | µs per macro step |",
-        "|---|---|---|",
-    ]
-    for name, value in ol["median_s"].items():
-        lines.append(f"| {name} | {value:.3f} | {1e6 * value / N_STEPS:.1f} |")
-    lines += [
-        "",
-        f"Ratio ours / libcosim: **{ol['ratio_ours_to_libcosim']:.2f}** (target ≤ 1.0); "
-        f"ours / FMPy convenience loop: **{ol['ratio_ours_to_fmpy']:.2f}**.",
-        "",
-        "## Closed loop: full operation with the RLS-impedance controller (13 s at 1 ms)",
-        "",
-        f"Wall {cl['wall_s']:.3f} s, real-time factor **{cl['real_time_factor']:.1f}×** (target ≥ 100×), "
-        f"{cl['us_per_step']:.1f} µs per macro step, of which:",
-        "",
-        "| part | µs per macro step |",
-        "|---|---|",
-    ]
-    for name, value in cl["split_us_per_step"].items():
-        lines.append(f"| {name} | {value:.1f} |")
-    lines += [
-        "",
-        "## One FMU (GearTrain, 30 N load) against a native C loop over the same binary",
-        "",
-        f"Native C: {one['native_us_per_step']:.2f} µs per step; our FMU slave from Python: "
-        f"{one['ours_us_per_step']:.2f} µs per step; ratio **{one['ratio']:.2f}**.",
-        "",
-        "## Peak memory (ru_maxrss of a fresh interpreter)",
-        "",
-        "| case | MiB |",
-        "|---|---|",
-    ]
-    for name, value in r["memory_mib"].items():
-        lines.append(f"| {name} | {value:.0f} |")
-    if "sweep" in r:
-        sw = r["sweep"]
-        lines += ["", f"## Sweep throughput ({sw['runs']} runs of the default scenario, 2 s each; wall time "
-                  "includes starting the workers)", "", "| executor | runs per minute |", "|---|---|"]
-        for name, value in sw["runs_per_minute"].items():
-            lines.append(f"| {name} | {value:.1f} |")
-        lines += ["", f"Scaling 1 → 2 workers: **{sw['scaling_2_workers']:.2f}×** (target ≥ 1.8×); Dask against "
-                  f"the process pool: **{sw['dask_vs_pool_slowdown_pct']:.1f} % slower** (target ≤ 15 %)."]
-    fmu_us = cl["split_us_per_step"]["fmu"]
-    lines += [
-        "",
-        "## Where the targets are missed, and why",
-        "",
-        f"- Open loop, ours / libcosim = {ol['ratio_ours_to_libcosim']:.2f}: both spend most of each step inside "
-        f"the FMUs (GearTrain's implicit substeps alone: {one['native_us_per_step']:.1f} µs in a native loop); "
-        f"what remains is the master's own work, "
-        f"{1e6 * (ol['median_s']['ours (Jacobi, recording cable.f)'] - ol['median_s']['libcosim (libcosimpy)']) / N_STEPS:+.1f} µs "
-        "per step against libcosim's C++ (ten ctypes calls and a few numpy calls per step).",
-        f"- Closed loop, {cl['real_time_factor']:.0f}× real time: 100× needs ≤ {1e6 * STOP / 100 / N_STEPS:.0f} µs per "
-        f"macro step, while the three FMUs' calls take {fmu_us:.0f} µs, most of it their own integration "
-        "(GearTrain's L-stable SDIRK3 at 50 µs substeps for the stiff self-locking friction, ServoMotor's RK4 at "
-        "10 µs for its 0.11 ms electrical time constant). No master, libcosim included, reaches 100× on these "
-        "FMUs at their accuracy settings; a coarser GearTrain substep (100 µs) halves its cost but raised its "
-        "speed error under load from 2e-4 to 1.4e-3, so the default stayed.",
-    ]
-    return "\n".join(lines) + "\n"
-
-
 if __name__ == "__main__":
-    if "--render" in sys.argv:  # rewrite RESULTS.md from the last results.json, measuring nothing
-        data = json.loads((ROOT / "benchmarks" / "results.json").read_text())
-        (ROOT / "benchmarks" / "RESULTS.md").write_text(render(data))
+    if "--worker" in sys.argv:  # one measurement in this (fresh, pinned) process: its JSON on stdout
+        task = json.loads(sys.argv[sys.argv.index("--worker") + 1])
+        print(json.dumps(WORKER_TASKS[task["section"]](task)))
         sys.exit(0)
     sys.exit(main())

@@ -37,10 +37,11 @@ An FMU that asks to end the simulation ends the run cleanly, its last row stampe
 Each macro step's number is marked in :data:`cosim.isolation.CALLS` (the FMU slaves mark their calls),
 so that a run in a child process that an FMU crashes is reported with the component and the step.
 
-This loop is the reference. The steps without events or waiting conditions are taken by the compiled
-step kernel (:mod:`cosim.step_kernel`, ``[simulation] kernel``) where it is built: the same operations
-in C, one call for a stretch of steps, returning to Python for Python blocks, loops and failures; its
-frames are bit-identical to this loop's (tests/test_step_kernel.py).
+This loop is the reference. Where the compiled step kernel is built (:mod:`cosim.step_kernel`,
+``[simulation] kernel``) it takes steps 2-5 — the same operations in C, one call for a stretch of steps
+up to the next event or condition, returning to Python for Python blocks, loops and failures — and
+this loop keeps step 1 (and every step while a condition is to be located by rollback); its frames are
+bit-identical to this loop's (tests/test_step_kernel.py).
 """
 
 from __future__ import annotations
@@ -308,17 +309,16 @@ class Execution:
             self.initialize()
             k = 0
             while k < n:
-                # the steps without events and conditions compiled (the same steps as below), up to the next event
-                if kernel is not None and not self._watching and self._next_event_step != k:
-                    k_end = min(n, k + KERNEL_STRETCH, self._next_event_step if self._next_event_step > k else n)
+                marker.value = k
+                if kernel is None or self._locating:  # (a condition located by rollback needs this loop's steps)
+                    self._macro_step(k, t0 + k * H, t0 + (k + 1) * H, H)
+                    k += 1
+                else:  # step 1 here, steps 2-5 compiled: up to the next boundary with an event or a condition
+                    self._boundary(k, t0 + k * H)
+                    following = self._next_event_step if self._next_event_step > k else n
+                    k_end = k + 1 if self._watching else min(n, k + KERNEL_STRETCH, following)
                     kernel.run(k, k_end, markers)
                     k = k_end
-                    if progress is not None:
-                        progress(k, n)
-                    continue
-                marker.value = k
-                self._macro_step(k, t0 + k * H, t0 + (k + 1) * H, H)
-                k += 1
                 if progress is not None:
                     progress(k, n)
             self._record_row(n)
@@ -346,10 +346,7 @@ class Execution:
 
     def _macro_step(self, k: int, t: float, t_next: float, H: float) -> None:
         # 1. events at the macro-step boundary t_k: conditions that now hold schedule theirs
-        if self._watching:
-            self._watch_conditions(k, t)
-        if k == self._next_event_step:
-            self._apply_events(k, t)
+        self._boundary(k, t)
         # 2. record the values at t_k; keep the state there while a condition is to be located
         if k % self.settings.decimation == 0:
             self._record_row(k)
@@ -404,6 +401,13 @@ class Execution:
         self._evaluate_feedthrough(t_next)
         if not math.isfinite(np.dot(outputs, self._zero_probe)):
             self._raise_non_finite(k + 1, t_next)
+
+    def _boundary(self, k: int, t: float) -> None:
+        """Step 1 at t_k: the waiting conditions are checked, the events due are applied."""
+        if self._watching:
+            self._watch_conditions(k, t)
+        if k == self._next_event_step:
+            self._apply_events(k, t)
 
     def _raise_non_finite(self, k: int, time: float) -> None:
         self._record_row(k)  # keep the row that shows the bad value

@@ -95,7 +95,7 @@ def targets(r: dict) -> list[dict]:
 def why_missed(r: dict, rows: list[dict]) -> list[str]:
     """One paragraph per missed target (or one not available), computed from the measured numbers."""
     out = []
-    ch, cl, sw = r.get("chain"), r.get("closed_loop_full_recording"), r.get("sweep_full_operation")
+    ch, cl, sw, sws = r.get("chain"), r.get("closed_loop_full_recording"), r.get("sweep_full_operation"), r.get("sweep")
     for row in rows:
         key = row["key"]
         if row["status"] == "not available":
@@ -190,7 +190,16 @@ def why_missed(r: dict, rows: list[dict]) -> list[str]:
         elif key[0] == "scaling":
             out.append(f"- {row['target']}: {row['measured']} on {r['machine']['cores']} cores.")
         elif key[0] == "dask":
-            out.append(f"- {row['target']}: {row['measured']}.")
+            rates = sws["runs_per_minute"]
+            pool, dask = rates.get("process pool, 2 workers"), rates.get("Dask LocalCluster, 2 workers")
+            text = f"- {row['target']}: {row['measured']}"
+            if pool and dask:
+                extra = sws["runs"] * 60.0 * (1.0 / dask - 1.0 / pool)  # [s] over the whole sweep
+                text += (f". Dask took {extra:.1f} s longer for the {sws['runs']} runs ({1e3 * extra / sws['runs']:.0f} ms "
+                         f"a run, against {1e3 * 60.0 / pool:.0f} ms a run on the pool), what its LocalCluster's start and "
+                         "its scheduling per task add (the two are not timed apart here); it does not shrink with "
+                         "the runs, which the compiled kernel made shorter")
+            out.append(text + ".")
     return out or ["- None: every target measured in this run is met."]
 
 

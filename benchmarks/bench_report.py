@@ -197,8 +197,7 @@ def why_missed(r: dict, rows: list[dict]) -> list[str]:
                 extra = sws["runs"] * 60.0 * (1.0 / dask - 1.0 / pool)  # [s] over the whole sweep
                 text += (f". Dask took {extra:.1f} s longer for the {sws['runs']} runs ({1e3 * extra / sws['runs']:.0f} ms "
                          f"a run, against {1e3 * 60.0 / pool:.0f} ms a run on the pool), what its LocalCluster's start and "
-                         "its scheduling per task add (the two are not timed apart here); it does not shrink with "
-                         "the runs, which the compiled kernel made shorter")
+                         "its scheduling per task add (the two are not timed apart here)")
             out.append(text + ".")
     return out or ["- None: every target measured in this run is met."]
 

@@ -5,7 +5,6 @@ master (:mod:`cosim.master`) owns the buffers; a :class:`LoopPlan` binds a loop 
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -52,7 +51,7 @@ class LoopSolver:
             outputs.take(sources, out=inputs)
             evaluate(time)
             outputs.put(output_signals, output_buffer)
-            if not math.isfinite(output_buffer.sum()):  # caught before the next member is handed it
+            if not np.isfinite(output_buffer).all():  # caught before the next member is handed it
                 self.execution._raise_non_finite(self.execution._step_of(time), time)
         outputs.take(plan.tear, out=result)
 
@@ -131,6 +130,8 @@ class LoopSolver:
             try:
                 root = brentq(residual, low, high, args=(plan, time), xtol=LOOP_ATOL, rtol=LOOP_RTOL,
                               maxiter=BRENT_MAX_ITERATIONS)
+            except ComponentError:  # a member's call failed inside brentq: its own error, not the loop's
+                raise
             except (RuntimeError, ValueError) as exc:  # no convergence in maxiter, or a non-finite value
                 self._loop_failed(plan, time, abs(r), str(exc))
             r = residual(root, plan, time)  # the members evaluated at the root

@@ -287,7 +287,7 @@ class Execution:
             take(sources, out=inputs)
             evaluate(time)
             put(output_signals, output_buffer)
-            if not math.isfinite(output_buffer.sum()):
+            if not np.isfinite(output_buffer).all():  # (a sum of finite values may overflow)
                 self._raise_non_finite(self._step_of(time), time)
 
     def _step_of(self, time: float) -> int:

@@ -22,8 +22,11 @@ import numpy as np
 
 from .descriptions import ModelDescription, VariableSpec
 from .fmi_values import FMI2_TYPES, FMI3_TYPES, TEXT_TYPES, StringTable, Transfer
-from .isolation import CALLS, EVALUATE, GET, INITIALIZE, INSTANTIATE, SET, STATE, STEP, TEARDOWN, call_code
+from .isolation import (CALLS, EVALUATE, GET, INITIALIZE, INSTANTIATE, SET, STATE, STEP, TEARDOWN, Interrupted,
+                        call_code)
 from .scratch import new_dir as new_scratch_dir
+
+CALLBACK_EXCEPTIONS: list[BaseException] = []  # raised inside an FMU's logger callback, to raise after its call
 
 FMI_STATUS = {0: "fmi2OK", 1: "fmi2Warning", 2: "fmi2Discard", 3: "fmi2Error", 4: "fmi2Fatal", 5: "fmi2Pending"}
 
@@ -165,11 +168,14 @@ class FMUSlave(Component):
     _prefix = "fmi2"
 
     def _log(self, status, message) -> None:
-        text = message.decode("utf-8", "replace") if message else ""
-        self.log_lines.append(f"[{self.STATUS.get(status, status)}] {text}")
-        if self.log_file is not None:  # kept should the FMU take the process down
-            self.log_file.write(f"{self.position} [{self.STATUS.get(status, status)}] {text}\n")
-            self.log_file.flush()
+        try:
+            text = message.decode("utf-8", "replace") if message else ""
+            self.log_lines.append(f"[{self.STATUS.get(status, status)}] {text}")
+            if self.log_file is not None:  # kept should the FMU take the process down
+                self.log_file.write(f"{self.position} [{self.STATUS.get(status, status)}] {text}\n")
+                self.log_file.flush()
+        except (KeyboardInterrupt, Interrupted) as exc:  # a signal's, which ctypes would swallow in a callback
+            CALLBACK_EXCEPTIONS.append(exc)  # raised again when the call returns (do_step, the step kernel)
 
     def _instantiate(self, md) -> None:
         from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
@@ -367,6 +373,8 @@ class FMUSlave(Component):
         self._calls.value = self._mark_step
         self._push_inputs_fast(time)
         status = self._do_step_function(self.instance, time, step, 1)
+        if CALLBACK_EXCEPTIONS:
+            raise CALLBACK_EXCEPTIONS.pop()
         if status > 1:
             self._step_refused(status, time, step)
         self._now = time + step
@@ -513,6 +521,8 @@ class FMI3Slave(FMUSlave):
         self._calls.value = self._mark_step
         self._push_inputs_fast(time)
         status = self._do_step_function(self.instance, time, step, True, *self._step_flags)
+        if CALLBACK_EXCEPTIONS:
+            raise CALLBACK_EXCEPTIONS.pop()
         if status > 1:
             self._failed(status, f"fmi3DoStep({time:.9g}, {step:g})", time)
         if self._terminate.value:  # the FMU ends the simulation: a clean end at its last successful time

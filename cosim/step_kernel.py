@@ -22,13 +22,13 @@ import hashlib
 import os
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from .blocks import PythonBlock
 from .isolation import EVALUATE, GET, STEP, call_code
+from .slaves import CALLBACK_EXCEPTIONS
 from .loops import (BRENT_MAX_ITERATIONS, LOOP_ATOL, LOOP_MAX_ITERATIONS, LOOP_PERTURBATION, LOOP_RTOL,
                     LoopPlan)
 
@@ -119,7 +119,9 @@ def _build(folder: Path, target: Path) -> None:
                 subprocess.run(command, stdout=out, stderr=subprocess.STDOUT, check=True)
             except subprocess.CalledProcessError as exc:
                 raise OSError(f"building the step kernel failed ({' '.join(command)}); see {log}") from exc
-    built = next(work.rglob("libcosim_step_kernel.so"))
+    built = next(work.rglob("libcosim_step_kernel.so"), None)
+    if built is None:
+        raise OSError(f"building the step kernel made no libcosim_step_kernel.so; see {log}")
     tmp = target.with_suffix(".tmp")
     shutil.copy2(built, tmp)
     os.replace(tmp, target)  # atomic: another process never loads a half-written library
@@ -190,6 +192,7 @@ class StepKernel:
         self._joinable: int | None = None  # the PYTHON op the next Python call may join
         self._errors: dict[int, tuple] = {}  # op index -> (slave, what) for a failed call
         self._keep: list = []  # index arrays the ops point into
+        self._step_op: dict[str, int] = {}  # a slave's doStep op
         ex = execution
         self._slaves = [c for c in ex.components if _kernel_slave(c)]
         self.state = st = State()  # before the program: its Python calls read the step from it
@@ -288,12 +291,14 @@ class StepKernel:
         for the bracket), and by Python's LoopSolver from the same start whenever the C solution
         stops short (a failed call, a non-finite value, no convergence), which then says why; any
         other loop: by Python."""
-        loop = len(self._ops)
-        self._op(PYTHON)
-        self._python[loop] = lambda: self._solve_loop(plan)
+        self._joinable = None
         if len(plan.tear) != 1 or self.state.brentq is None or not all(_kernel_slave(m[0]) for m in plan.members):
+            self._op(PYTHON)
+            self._python[len(self._ops) - 1] = lambda: self._solve_loop(plan)
             return
-        self._ops[loop] = Op(code=LOOP, n=1, index=self._index(plan.tear))
+        # LOOP, one pass through the members, Python's solution where C stops short (resumed after it)
+        loop = len(self._ops)
+        self._op(LOOP, n=1, index=self._index(plan.tear))
         for comp, sources, inputs, _, output_signals, output_buffer in plan.members:
             if len(sources):
                 self._gather(SOURCE_OUTPUTS, sources, inputs)
@@ -303,6 +308,8 @@ class StepKernel:
             self._gets(comp, comp.output_transfers, "Get* of the outputs", "t_next")
             self._put(output_signals, output_buffer)
             self._op(FINITE_BUFFER, n=len(output_buffer), a=_address(output_buffer))
+        self._op(PYTHON)
+        self._python[len(self._ops) - 1] = lambda: self._solve_loop(plan)
         self._close(loop)
 
     def _op(self, code: int, **fields) -> Op:
@@ -385,6 +392,7 @@ class StepKernel:
         else:
             self._op(STEP2, m=m, function=function, instance=comp.instance)
         self._errors[len(self._ops) - 1] = (comp, "step", m)
+        self._step_op[comp.name] = len(self._ops) - 1
 
     def _set_inputs(self, comp, when: str) -> None:
         for transfer, positions, view in comp._input_sets:
@@ -441,9 +449,12 @@ class StepKernel:
         st.call_marker, st.step_marker = markers
         st.k, st.k_end, st.op = k_begin, k_end, 0
         self._sync_in()
+        stopped = False
         try:
             while True:
                 code = run_steps(ref)
+                if CALLBACK_EXCEPTIONS:  # a signal's exception, raised inside an FMU's logger callback
+                    raise CALLBACK_EXCEPTIONS.pop()
                 if code == DONE:
                     return
                 if code == RETURN_PYTHON:
@@ -452,19 +463,25 @@ class StepKernel:
                 elif code == CHUNK_FULL:  # a signal waits while it is handed over, then raises
                     self._with_chunk(self.execution.chunk.flush)
                 else:
+                    stopped = True
+                    self._set_times()  # before the slave's own code words the error (and sets its time)
                     self._stopped(code)
         finally:
             self._sync_out()
-            self._set_times()
+            if not stopped:
+                self._set_times()
 
     def _set_times(self) -> None:
-        """The slaves' times, for messages, as the Python path leaves them."""
+        """The slaves' times, for messages, as the Python path leaves them: between steps each has
+        finished its last step; stopped inside step k (a failure, an end), those whose step op the
+        kernel passed are at its end, the others at its start."""
         st = self.state
         multiples = self.execution.settings.step_multiples
+        done = st.k if st.op == 0 else st.k + 1  # the steps finished by those that took step st.k
         for comp in self._slaves:
             m = multiples.get(comp.name, 1)
-            if st.op == 0:  # between steps: each has finished its last step
-                comp._now = st.t0 + (((st.k - 1) // m) * m + m) * st.H if st.k else st.t0
+            finished = done if st.op == 0 or self._step_op.get(comp.name, -1) < st.op else st.k
+            comp._now = st.t0 + (((finished - 1) // m) * m + m) * st.H if finished else st.t0
 
     def _stopped(self, code: int) -> None:
         st, ex = self.state, self.execution

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import cosim
-from cosim import recording, step_kernel
+from cosim import master, recording, step_kernel
 from cosim.fmu_build import TEST_MODELS, ensure_built
 from cosim.runner import RunFailed
 from cosim.step_kernel import KernelUnavailable
@@ -22,18 +22,38 @@ DEFAULT = ROOT / "scenarios" / "default.toml"
 OSCILLATOR = ROOT / "tests" / "models" / "oscillator.toml"
 
 
-def run_both(scenario, overrides=None, **kwargs):
-    """The same run by the Python loop and by the kernel: (python, compiled) Results."""
-    results = []
-    for kernel in ("python", "compiled"):
+def run_both(scenario, overrides=None, located: bool = False, **kwargs):
+    """The same run by the Python loop and by the kernel, the kernel's stretches long and of 7 steps
+    (boundaries everywhere): (python, compiled) Results, the second compiled run compared here. The
+    kernel must have taken the steps: the Python loop's macro step runs only for a located condition."""
+    results, calls = [], {"kernel": 0, "python steps": 0}
+    run, macro_step = step_kernel.StepKernel.run, master.Execution._macro_step
+
+    def counted(name, method):
+        def call(*args):
+            calls[name] += 1
+            return method(*args)
+        return call
+
+    for kernel, stretch in (("python", None), ("compiled", None), ("compiled", 7)):
+        saved = master.KERNEL_STRETCH
+        master.KERNEL_STRETCH = stretch or saved
+        calls.update({"kernel": 0, "python steps": 0})
+        step_kernel.StepKernel.run = counted("kernel", run)
+        master.Execution._macro_step = counted("python steps", macro_step)
         try:
             result = cosim.run(scenario, {**(overrides or {}), "simulation.kernel": kernel}, write_files=False,
                                **kwargs)
         except RunFailed as failed:
             result = failed.result
+        finally:
+            master.KERNEL_STRETCH, step_kernel.StepKernel.run, master.Execution._macro_step = saved, run, macro_step
         results.append(result)
-    python, compiled = results
+        if kernel == "compiled":
+            assert calls["kernel"] > 0 and (located or calls["python steps"] == 0), calls
+    python, compiled, short_stretches = results
     assert python.kernel == "python" and compiled.kernel == "compiled"
+    assert_identical(python, short_stretches)
     return python, compiled
 
 
@@ -55,6 +75,7 @@ def assert_identical(python, compiled):
 def oscillator(tmp_path, extra: str = "", mass_multiple: int = 1) -> str:
     text = OSCILLATOR.read_text().replace("../../build", str(ROOT / "build"))
     if mass_multiple > 1:
+        assert f'fmu = "{ROOT}/build/test_fmus/Mass.fmu"' in text
         text = text.replace(f'fmu = "{ROOT}/build/test_fmus/Mass.fmu"',
                             f'fmu = "{ROOT}/build/test_fmus/Mass.fmu"\nstep_multiple = {mass_multiple}')
     path = tmp_path / "oscillator.toml"
@@ -65,7 +86,7 @@ def oscillator(tmp_path, extra: str = "", mass_multiple: int = 1) -> str:
 @pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
 @pytest.mark.parametrize("extrapolation", [0, 1, 2])
 def test_the_plant_with_its_controller_and_loop_steps_bit_identically(algorithm, extrapolation):
-    """The three plant FMUs (the gear-cable algebraic loop solved in Python at every point), the
+    """The three plant FMUs (the gear-cable algebraic loop, solved in C at every point), the
     controller block, scheduled events (the default scenario's stiffness jump)."""
     python, compiled = run_both(DEFAULT, {"simulation.stop": 0.6, "simulation.algorithm": algorithm,
                                           "simulation.extrapolation": extrapolation})
@@ -87,7 +108,7 @@ def test_multirate_extrapolation_and_decimation_step_bit_identically(test_fmus, 
 def test_conditions_and_a_located_event_step_bit_identically(test_fmus, tmp_path):
     events = ('\n[[events]]\nwhen = "mass.x < 0 and time > 0.01"\nlocate = true\nset = "spring.d"\nvalue = 40.0\n'
               '\n[[events]]\nwhen = "mass.v < -0.5"\ndelay = 0.0123\nset = "spring.d"\nvalue = 0.5\n')
-    python, compiled = run_both(oscillator(tmp_path, events), {"simulation.stop": 0.6})
+    python, compiled = run_both(oscillator(tmp_path, events), {"simulation.stop": 0.6}, located=True)
     assert len(python.fired_events) == 2
     assert_identical(python, compiled)
 
@@ -211,7 +232,7 @@ def test_without_scipys_compiled_brentq_loops_are_solved_by_python(monkeypatch):
     calls = count_python_loop_solutions(monkeypatch)
     python, compiled = run_both(DEFAULT, {"simulation.stop": 0.3})
     assert_identical(python, compiled)
-    assert len(calls) == 300  # every communication point after the start
+    assert len(calls) == 2 * 300  # every communication point after the start, in both compiled runs
 
 
 @pytest.mark.parametrize("fault, by_python", [("", False), ("nonfinite_time = 0.05", True),
@@ -234,3 +255,13 @@ def test_a_loop_that_fails_in_c_gives_the_python_loops_error(test_fmus, monkeypa
     python, compiled = run_both(text)
     assert_identical(python, compiled)
     assert (len(calls) > 0) == by_python and python.ok == (not fault)
+
+
+def test_a_loop_that_c_gives_up_on_is_solved_by_python_and_the_steps_go_on(monkeypatch):
+    """With no iteration allowed in C every solution is handed to Python's LoopSolver from the same
+    start, and the kernel resumes after the loop: the frames are the Python loop's."""
+    monkeypatch.setattr(step_kernel, "LOOP_MAX_ITERATIONS", 0)
+    calls = count_python_loop_solutions(monkeypatch)
+    python, compiled = run_both(DEFAULT, {"simulation.stop": 0.3})
+    assert_identical(python, compiled)
+    assert len(calls) == 2 * 300  # every communication point after the start, in both compiled runs

@@ -27,8 +27,9 @@ enum {
     OP_ROW,               /* the staging row into the record chunk */
     OP_FINITE,            /* every signal finite */
     OP_PYTHON,            /* a Python call: back to Python */
-    OP_LOOP,              /* an algebraic loop of one torn signal, solved here: the `skip` ops after it are
-                             one pass through its members (cosim/loops.py, LoopSolver._solve_scalar_loop) */
+    OP_LOOP,              /* an algebraic loop of one torn signal, solved here: of the `skip` ops after it,
+                             all but the last are one pass through its members (cosim/loops.py,
+                             LoopSolver._solve_scalar_loop), the last the Python call that solves it instead */
     OP_FINITE_BUFFER      /* in a loop pass: a member's outputs a[0..n) finite, else the pass is abandoned */
 };
 
@@ -186,7 +187,7 @@ static double residual(double value, void *data) {
     double r;
     if (pass->failed) return 0.0;  /* abandoned: make brentq stop at once (f = 0 ends it) */
     s->outputs[tear] = value;
-    for (i = 1; i <= loop->skip; i++) {
+    for (i = 1; i < loop->skip; i++) {
         const int done = run_basic(s, loop + i);
         if (done <= 0) {
             pass->failed = done < 0 ? 2 : 1;
@@ -400,8 +401,8 @@ int cosim_run_steps(State *s) {
                 return PYTHON;
             case OP_LOOP:
                 switch (solve_scalar_loop(s, op)) {
-                case 0:  /* Python's LoopSolver takes it from the start */
-                    s->op = i;
+                case 0:  /* Python's LoopSolver takes it from the start: the last op of the loop's */
+                    s->op = i + op->skip;
                     return PYTHON;
                 case -1:
                     s->op = s->failed_op;

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 
 from .worker import execute, free_worker_cache, init_worker, task_row
 
@@ -94,7 +95,16 @@ def pool(workers: int | None, mp_context: str):
     def start():
         state["pool"] = cf.ProcessPoolExecutor(max_workers=workers, initializer=init_worker,
                                                mp_context=multiprocessing.get_context(mp_context))
-        return lambda task: state["pool"].submit(execute, task)
+        return submit
+
+    def submit(task):
+        # a worker starts (on a submit) with SIGINT blocked, which init_worker unblocks once it ignores it:
+        # a Ctrl-C while it imports would kill it half-started and leave the pool's shutdown waiting for good
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            return state["pool"].submit(execute, task)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
 
     def restart():
         state["pool"].shutdown(wait=False, cancel_futures=True)

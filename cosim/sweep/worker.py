@@ -41,6 +41,7 @@ def init_worker():
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # blocked while it started (executors.pool)
     if sys.platform.startswith("linux"):
         try:
             import ctypes

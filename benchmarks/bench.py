@@ -146,6 +146,36 @@ def fmpy_plain_open_loop(paths) -> float:
 
 # ---- the closed loop -----------------------------------------------------------------------------
 
+class Timers:
+    """Nanoseconds spent in wrapped calls, by bucket; what a run spends outside them is the master's."""
+
+    def __init__(self, *buckets: str):
+        self.spent = {bucket: 0 for bucket in buckets}
+
+    def wrap(self, fn, bucket: str):
+        spent, clock = self.spent, time.perf_counter_ns
+
+        def wrapper(*args, **kwargs):
+            t0 = clock()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[bucket] += clock() - t0
+        return wrapper
+
+    def shares_of(self, execution) -> dict:
+        """Run the execution (closed after); each bucket's share of its time, the rest "master"."""
+        started = time.perf_counter_ns()
+        try:
+            execution.run()
+        finally:
+            execution.close()
+        total = time.perf_counter_ns() - started
+        shares = {k: v / total for k, v in self.spent.items()}
+        shares["master"] = 1.0 - sum(shares.values())
+        return shares
+
+
 def closed_loop_split(overrides: dict | None = None) -> dict:
     """Shares of the step time (timers around every component call) of the full operation with
     `overrides`. The timers wrap the components' methods before the Execution binds them (its step
@@ -156,36 +186,17 @@ def closed_loop_split(overrides: dict | None = None) -> dict:
 
     structure = structure_of(FULL_OPERATION, overrides)
     components = instantiate(structure)
-    buckets = {"fmu": 0, "controller": 0, "recording": 0}
-    clock = time.perf_counter_ns
-
-    def timed(fn, bucket):
-        def wrapper(*args, **kwargs):
-            t0 = clock()
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                buckets[bucket] += clock() - t0
-        return wrapper
-
+    timers = Timers("fmu", "controller", "recording")
     for comp in components.values():
         kind = "controller" if isinstance(comp, PythonBlock) else "fmu"
         for method in ("do_step", "read_outputs", "evaluate", "set_value", "save_state", "restore_state"):
             if hasattr(comp, method):
-                setattr(comp, method, timed(getattr(comp, method), kind))
-        comp.record = timed(comp.record, "recording")
+                setattr(comp, method, timers.wrap(getattr(comp, method), kind))
+        comp.record = timers.wrap(comp.record, "recording")
     execution = Execution(structure, components)
-    execution.chunk.add = timed(execution.chunk.add, "recording")
-    execution.chunk.flush = timed(execution.chunk.flush, "recording")
-    started = clock()
-    try:
-        execution.run()
-    finally:
-        execution.close()
-    total = clock() - started
-    shares = {k: v / total for k, v in buckets.items()}
-    shares["master"] = 1.0 - sum(shares.values())
-    return shares
+    execution.chunk.add = timers.wrap(execution.chunk.add, "recording")
+    execution.chunk.flush = timers.wrap(execution.chunk.flush, "recording")
+    return timers.shares_of(execution)
 
 
 def closed_loop_split_compiled(overrides: dict | None = None) -> dict:
@@ -199,30 +210,11 @@ def closed_loop_split_compiled(overrides: dict | None = None) -> dict:
     structure = structure_of(FULL_OPERATION, {**(overrides or {}), "simulation.kernel": "compiled"})
     execution = Execution(structure, instantiate(structure))
     kernel = execution._kernel
-    buckets = {"kernel": 0, "blocks": 0, "recording": 0}
-    clock = time.perf_counter_ns
-
-    def timed(fn, bucket):
-        def wrapper(*args):
-            t0 = clock()
-            try:
-                return fn(*args)
-            finally:
-                buckets[bucket] += clock() - t0
-        return wrapper
-
-    kernel._run_steps = timed(kernel._run_steps, "kernel")
-    kernel._python = {index: timed(call, "blocks") for index, call in kernel._python.items()}
-    execution.chunk.flush = timed(execution.chunk.flush, "recording")
-    started = clock()
-    try:
-        execution.run()
-    finally:
-        execution.close()
-    total = clock() - started
-    shares = {k: v / total for k, v in buckets.items()}
-    shares["master"] = 1.0 - sum(shares.values())
-    return shares
+    timers = Timers("kernel", "blocks", "recording")
+    kernel._run_steps = timers.wrap(kernel._run_steps, "kernel")
+    kernel._python = {index: timers.wrap(call, "blocks") for index, call in kernel._python.items()}
+    execution.chunk.flush = timers.wrap(execution.chunk.flush, "recording")
+    return timers.shares_of(execution)
 
 
 # ---- one FMU against a native loop --------------------------------------------------------------

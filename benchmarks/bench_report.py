@@ -202,6 +202,13 @@ def why_missed(r: dict, rows: list[dict]) -> list[str]:
     return out or ["- None: every target measured in this run is met."]
 
 
+def _remarks(section: dict, unavailable: bool = True) -> list[str]:
+    """A section's lines on contenders not available, its notes and its errors."""
+    lines = [f"- {name}: not available: {reason}" for name, reason in section["unavailable"].items()] if unavailable else []
+    lines += [f"- {name}: {note}" for name, note in section["notes"].items()]
+    return lines + [f"- error, {name}: {error}" for name, error in section["errors"].items()]
+
+
 def render(r: dict) -> str:
     m = r["machine"]
     lines = [
@@ -263,12 +270,7 @@ def render(r: dict) -> str:
                       "gets every output each step; ours may skip calls whose values nobody reads (at N = 1 no input "
                       "is connected and, unrecorded, no output is read), or the machine's noise shows."]
         lines.append("")
-        for name, reason in ch["unavailable"].items():
-            lines.append(f"- {name}: not available: {reason}")
-        for name, note in ch["notes"].items():
-            lines.append(f"- {name}: {note}")
-        for name, error in ch["errors"].items():
-            lines.append(f"- error, {name}: {error}")
+        lines += _remarks(ch)
 
     cl = r.get("closed_loop_full_recording")
     if cl:
@@ -287,10 +289,7 @@ def render(r: dict) -> str:
                       "run, applied to the median):", "", "| part | µs per macro step |", "|---|---|"]
             for name, value in split.items():
                 lines.append(f"| {SPLIT_LABELS.get(name, name)} | {value:.1f} |")
-        for kernel, note in cl["notes"].items():
-            lines.append(f"- {kernel}: {note}")
-        for kernel, error in cl["errors"].items():
-            lines.append(f"- error, {kernel}: {error}")
+        lines += _remarks(cl, unavailable=False)
 
     sw = r.get("sweep_full_operation")
     if sw:

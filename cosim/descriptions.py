@@ -200,7 +200,8 @@ def _declared_version(path: Path) -> str | None:
     from xml.etree import ElementTree
 
     try:
-        with zipfile.ZipFile(path) as archive, archive.open("modelDescription.xml") as handle:
+        with (open(path / "modelDescription.xml", "rb") if path.is_dir() else  # an extracted FMU
+              zipfile.ZipFile(path).open("modelDescription.xml")) as handle:
             for _, element in ElementTree.iterparse(handle, events=("start",)):
                 return element.get("fmiVersion")  # the root element's
     except (OSError, KeyError, zipfile.BadZipFile, ElementTree.ParseError):

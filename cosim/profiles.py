@@ -40,8 +40,9 @@ class ProfileError(ValueError):
         super().__init__(message)
 
 
-def make_profile(spec: dict, base_dir: Path) -> Callable[[float], float]:
-    """Build r(t) from one ``[reference]`` table (without its `kind`/`target` keys checked here)."""
+def make_profile(spec: dict, locate: Callable[[str], Path]) -> Callable[[float], float]:
+    """Build r(t) from one ``[reference]`` table (without its `kind`/`target` keys checked here);
+    `locate`: the file a path of the table names (:meth:`cosim.scenario.Scenario.locate`)."""
     kind = spec.get("kind")
     if kind not in PROFILE_KEYS:
         raise ProfileError("kind", f"unknown profile kind {kind!r}; expected one of {sorted(PROFILE_KEYS)}")
@@ -97,8 +98,7 @@ def make_profile(spec: dict, base_dir: Path) -> Callable[[float], float]:
     for key in ("file", "time_column", "value_column"):
         if not isinstance(spec[key], str):
             raise ProfileError(key, f"expected a quoted string for '{key}', got {spec[key]!r}")
-    path = Path(spec["file"])
-    path = path if path.is_absolute() else base_dir / path
+    path = locate(spec["file"])
     if not path.is_file():
         raise ProfileError("file", f"reference CSV file {path} does not exist")
     import pandas as pd

@@ -122,7 +122,14 @@ def make_frame(times, values, columns, units: dict[str, str], kinds: dict[str, s
 
 
 def file_hash(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    """SHA-256 of a file; of a folder (an extracted FMU), of its files' relative names and bytes in order."""
+    path = Path(path)
+    if not path.is_dir():
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    digest = hashlib.sha256()
+    for member in sorted(p for p in path.rglob("*") if p.is_file()):
+        digest.update(str(member.relative_to(path)).encode() + b"\0" + member.read_bytes())
+    return digest.hexdigest()
 
 
 def package_versions() -> dict[str, str]:

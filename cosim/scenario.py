@@ -28,6 +28,9 @@ class Scenario:
     text: str
     overrides: dict = field(default_factory=dict)
     original: dict = field(default_factory=dict, repr=False)  # before the overrides
+    # where a file reference as written (an FMU's name or path, a CSV profile's path) is found when not
+    # beside the scenario: a worker of another machine gets the files by content (cosim.sweep.bundle)
+    files: dict = field(default_factory=dict, repr=False)
 
     @property
     def name(self) -> str:
@@ -46,28 +49,40 @@ class Scenario:
     def checker(self) -> Checker:
         return Checker(self.path, self.text)
 
+    def locate(self, reference: str) -> Path:
+        """The file a path in the scenario names: given by `files`, else as written, relative to the
+        scenario's folder."""
+        if reference in self.files:
+            return Path(self.files[reference])
+        path = Path(reference)
+        return path if path.is_absolute() else self.base_dir / path
+
 
 def read(source: str | Path | dict | Scenario, overrides: dict | None = None) -> Scenario:
     """A scenario document from a path, TOML text, a parsed dict or a Scenario (whose overrides stay,
     under the new ones), with `overrides` applied ('component.parameter', 'simulation.key', ... ->
     value; see :func:`apply_override`)."""
-    if isinstance(source, Scenario):
-        data, text, path = source.original, source.text, source.path
+    files = {}
+    if isinstance(source, Scenario):  # read already: its archive merged, its files found
+        data, text, path, files = source.original, source.text, source.path, source.files
         overrides = {**source.overrides, **(overrides or {})}
-    elif isinstance(source, dict):
-        data, text, path = source, repr(source), None
-    elif isinstance(source, (str, Path)) and "\n" not in str(source) and str(source).endswith(".ssp"):
-        from .ssp import ssp_document  # an SSP archive of FMUs is a scenario of its own
-
-        data, text, path = ssp_document(source)
+    elif isinstance(source, (str, Path)) and "\n" not in str(source) and str(source).endswith(".fmu"):
+        return read(fmu_scenario(source), overrides)  # one FMU is a scenario of its own
     else:
-        data, text, path = read_toml(source, "scenario file")
-    if "ssp" in data:
-        from .ssp import merge_referenced  # ssp = "FILE.ssp": the archive under the scenario's own tables
+        if isinstance(source, dict):
+            data, text, path = source, repr(source), None
+        elif isinstance(source, (str, Path)) and "\n" not in str(source) and str(source).endswith(".ssp"):
+            from .ssp import ssp_document  # an SSP archive of FMUs is a scenario of its own
 
-        data, text = merge_referenced(data, path, text)
+            data, text, path = ssp_document(source)
+        else:
+            data, text, path = read_toml(source, "scenario file")
+        if "ssp" in data:
+            from .ssp import merge_referenced  # ssp = "FILE.ssp": the archive under the scenario's own tables
+
+            data, text = merge_referenced(data, path, text)
     scenario = Scenario(data=copy.deepcopy(data), path=path, text=text, overrides=dict(overrides or {}),
-                        original=copy.deepcopy(data))
+                        original=copy.deepcopy(data), files=dict(files))
     for key, value in scenario.overrides.items():
         apply_override(scenario, key, value)
     return scenario
@@ -111,6 +126,52 @@ def _set_path(scenario: Scenario, key: str, table: dict, parts: list[str], value
         if not isinstance(table, dict):
             raise ScenarioError(scenario.path, key, f"'{part}' is not a table")
     table[parts[-1]] = value
+
+
+def fmu_file(scenario: Scenario, spec) -> Path:
+    """The FMU a component's `fmu` names: the file `scenario.files` gives for it (a worker's copy by
+    content), a model of the project (built when its sources changed) or a path ending in .fmu,
+    relative to the scenario's folder. Raises ValueError saying what is wrong."""
+    from .fmu_build import MODELS_SRC, BuildError, ensure_built, model_identifiers
+
+    if not isinstance(spec, str):
+        raise ValueError(f"expected a model name of the project or an .fmu path, got {spec!r}")
+    if spec in scenario.files:
+        return Path(scenario.files[spec])
+    models = model_identifiers() if MODELS_SRC.is_dir() else []  # an installed cosim has no model sources
+    if spec in models:
+        try:
+            return ensure_built([spec])[0]
+        except BuildError as exc:
+            raise ValueError(f"building {spec}.fmu failed: {exc}") from exc
+    if not spec.endswith(".fmu"):
+        raise ValueError(f"'{spec}' is neither a model of the project ({', '.join(models) or 'none installed'})"
+                         f"{nearest(spec, models)} nor a path ending in .fmu")
+    path = scenario.locate(spec)
+    if not path.is_file():  # never look elsewhere for a same-named FMU
+        raise ValueError(f"FMU file {path} does not exist")
+    return path
+
+
+def referenced_files(scenario: Scenario) -> dict[str, Path]:
+    """Every file the document references, as written -> the file here: each component's FMU and a CSV
+    reference profile (what a worker without this machine's files needs; see cosim.sweep.bundle). A
+    reference that names no file is left out: loading the structure reports it."""
+    found = {}
+    components = scenario.data.get("components")
+    for table in components.values() if isinstance(components, dict) else ():
+        spec = table.get("fmu") if isinstance(table, dict) else None
+        if isinstance(spec, str):
+            try:
+                found[spec] = fmu_file(scenario, spec)
+            except ValueError:
+                pass
+    reference = scenario.data.get("reference")
+    if isinstance(reference, dict) and reference.get("kind") == "csv" and isinstance(reference.get("file"), str):
+        path = scenario.locate(reference["file"])
+        if path.is_file():
+            found[reference["file"]] = path
+    return found
 
 
 def fmu_scenario(path: str | Path) -> Scenario:

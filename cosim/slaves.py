@@ -147,15 +147,18 @@ class FMUSlave(Component):
         self.strings = StringTable()  # the master gives every component of an execution the same one
         self.problems: list[str] = []  # what went wrong in the teardown (the results are not touched)
         self.state = "new"  # instantiated, initialized, error, fatal, freed
-        self._unzipdir = str(new_scratch_dir(name))  # named by pid: removed by a later process if this one is killed
-        self._fmu = None
+        # an FMU given as its extracted folder (a sweep worker's copy by content) is used in place, never removed
+        self._extracted = self.path.is_dir()
+        self._unzipdir = str(self.path) if self._extracted else str(new_scratch_dir(name))  # named by pid: removed
+        self._fmu = None                                                   # by a later process if this one is killed
         try:
-            extract(str(self.path), self._unzipdir)
+            if not self._extracted:
+                extract(str(self.path), self._unzipdir)
             self._instantiate(model.fmi)
         except BaseException as exc:  # an interruption too: nothing extracted stays behind
             if self._fmu is not None:
                 self._fmu.freeLibrary()
-            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            self._remove_extracted()
             if not isinstance(exc, Exception):
                 raise
             raise ComponentError(name, 0.0, f"{self._prefix}Instantiate failed", f"{self.path}: {exc}",
@@ -475,6 +478,10 @@ class FMUSlave(Component):
                 self._fmu.freeInstance()
         finally:
             self.state = "freed"
+            self._remove_extracted()
+
+    def _remove_extracted(self) -> None:
+        if not self._extracted:
             shutil.rmtree(self._unzipdir, ignore_errors=True)
 
 

@@ -27,7 +27,7 @@ from pathlib import Path
 from .checks import Checker, connection_problem, join, named_tables, nearest, value_problem
 from .descriptions import NUMERIC_KINDS, DescriptionError, ModelDescription, VariableSpec, describe_block, read_fmu
 from .dependencies import feedthrough_plan, stepping_order
-from .scenario import Scenario, ScenarioWarning, fmu_scenario, read
+from .scenario import Scenario, ScenarioWarning, fmu_file, fmu_scenario, read
 from .system import (AnalysisSpec, Bound, ComponentSpec, Connection, Event, OutputSpec,  # noqa: F401 (re-exported)
                      Settings, SystemStructure)
 
@@ -60,8 +60,6 @@ def load(source: str | Path | dict | Scenario, overrides: dict | None = None) ->
     """Read and check a scenario; no FMU is instantiated (plant FMUs are built when their
     sources changed). Warnings (unconnected inputs, events that never happen) are issued as
     ScenarioWarning and kept in `.warnings`."""
-    if isinstance(source, (str, Path)) and "\n" not in str(source) and str(source).endswith(".fmu"):
-        source = fmu_scenario(source)
     scenario = read(source, overrides)
     return _Loader(scenario).structure()
 
@@ -279,25 +277,11 @@ class _Loader:
                                        "must stay finite over the run", line_key="reference")
 
     def fmu(self, name: str, spec) -> ModelDescription:
-        from .fmu_build import BuildError, ensure_built, model_identifiers
-
         check, key = self.check, f"components.{name}.fmu"
-        if not isinstance(spec, str):
-            raise check.error(key, f"expected a model name of the project or an .fmu path, got {spec!r}")
-        models = model_identifiers()
-        if spec in models:
-            try:
-                path = ensure_built([spec])[0]
-            except BuildError as exc:
-                raise check.error(key, f"building {spec}.fmu failed: {exc}") from exc
-        else:
-            if not spec.endswith(".fmu"):
-                raise check.error(key, f"'{spec}' is neither a model of the project ({', '.join(models)})"
-                                  f"{nearest(spec, models)} nor a path ending in .fmu")
-            path = Path(spec)
-            path = path if path.is_absolute() else self.scenario.base_dir / path
-            if not path.is_file():  # never look elsewhere for a same-named FMU
-                raise check.error(key, f"FMU file {path} does not exist")
+        try:
+            path = fmu_file(self.scenario, spec)
+        except ValueError as exc:
+            raise check.error(key, str(exc)) from exc
         try:
             return read_fmu(path)
         except DescriptionError as exc:
@@ -334,7 +318,7 @@ class _Loader:
                               line_key="reference")
         target_comp, target_var = self.variable(components, reference["target"], "reference.target")
         try:
-            profile = make_profile(reference, self.scenario.base_dir)
+            profile = make_profile(reference, self.scenario.locate)
         except ProfileError as exc:
             raise check.error(f"reference.{exc.key}", str(exc)) from exc
         model = describe_block(ProfileSource, "reference")

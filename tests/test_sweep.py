@@ -117,7 +117,7 @@ def test_worker_cache_loads_each_fmu_once(tmp_path):
     spec = sweep_module.load_spec(write_spec(tmp_path, GRID))
     from cosim.sweep.session import task_of
 
-    tasks = [{**task_of(r, str(spec.scenario)), "isolate": False} for r in spec.runs()[:2]]  # not in a child
+    tasks = [{**task_of(r, cosim.scenario.read(spec.scenario)), "isolate": False} for r in spec.runs()[:2]]  # not in a child
     sweep_module.execute(tasks[0])
     cache = sweep_module.worker_cache()
     slaves = dict(cache._slaves)

@@ -5,11 +5,10 @@ again."""
 
 from __future__ import annotations
 
-import math
 import os
 import signal
 
-from .worker import execute, free_worker_cache, init_worker, task_row
+from .worker import execute, execute_shipped, free_worker_cache, init_worker, task_error
 
 class Serial:
     """In this process, one run after the other; its FMU instances are its own and freed (their
@@ -33,9 +32,9 @@ class Serial:
 
 class Futures:
     """A bounded window of submitted runs on a concurrent.futures executor or a Dask client;
-    yields results as they complete. `restart` (a process pool) replaces a broken pool: the runs in
-    flight when a worker process died are submitted again, and recorded as errors when they were in
-    flight at two such deaths."""
+    yields results as they complete. A run whose future raised one of `broken` (its worker died) is
+    submitted again — on a process pool with every run in flight, once `restart` replaced the broken
+    pool — and recorded as an error when that happened to it twice."""
 
     def __init__(self, submit, wait, window: int, on_close, restart=None, broken=()):
         self.submit, self.wait, self.window, self.on_close = submit, wait, window, on_close
@@ -59,19 +58,24 @@ class Futures:
                 try:
                     out = future.result()
                 except Exception as exc:  # the worker died (BrokenProcessPool, KilledWorker) or similar
-                    if self.restart is None or not isinstance(exc, self.broken):
+                    if not isinstance(exc, self.broken):
                         yield infrastructure_failure(task, exc)
                         continue
-                    retry = [task] + list(self.pending.values())
-                    self.pending.clear()
-                    self.submit = self.restart()
+                    if self.restart is None:  # a cluster: this run again, elsewhere
+                        retry = [task]
+                    else:  # a pool: a new one, and every run in flight again
+                        retry = [task] + list(self.pending.values())
+                        self.pending.clear()
+                        self.submit = self.restart()
                     for again in retry:
                         again["crashes"] = again.get("crashes", 0) + 1
                         if again["crashes"] >= 2:
                             yield infrastructure_failure(again, exc)
                         else:
                             self.pending[self.submit(again)] = again
-                    break  # the other futures of this wait belong to the old pool
+                    if self.restart is not None:
+                        break  # the other futures of this wait belong to the old pool
+                    continue
                 yield out
 
     def close(self, interrupted=False):
@@ -79,9 +83,7 @@ class Futures:
 
 
 def infrastructure_failure(task: dict, exc: BaseException) -> dict:
-    row = {**task_row(task), "status": "error", "error": f"{type(exc).__name__}: {exc} (the worker running it "
-           "failed)", "wall_time_s": math.nan, "worker": ""}
-    return {"row": row, "frame": None}
+    return task_error(task, f"{type(exc).__name__}: {exc} (the worker running it failed)")
 
 
 def pool(workers: int | None, mp_context: str):
@@ -132,12 +134,21 @@ def wrap_executor(executor, workers, futures_wait=None):
 
 
 def dask(address, workers: int | None):
+    """A Dask cluster's client: a LocalCluster, the scheduler at `address` or a given Client. The workers
+    may be other machines without this one's files: each task carries its scenario document and names
+    its files by content (:mod:`cosim.sweep.bundle`), whose bytes go to the cluster once, scattered to
+    every worker (a worker killed leaves the others' copies; one that joins later gets them from a
+    peer). A run whose worker died is run again by Dask elsewhere, and by us once more when Dask gave up
+    on it (KilledWorker) or lost its files."""
     import logging
     import shutil
 
     from distributed import Client, LocalCluster, wait
+    from distributed.client import FutureCancelledError
+    from distributed.scheduler import KilledWorker
 
     from ..scratch import new_dir
+    from .bundle import Shipment
 
     cluster, scratch = None, None
     if isinstance(address, Client):
@@ -150,6 +161,21 @@ def dask(address, workers: int | None):
     else:
         client, own = Client(address), True
     n = workers or max(1, sum(client.nthreads().values()))
+    shipment, scattered = Shipment(), {}  # SHA-256 -> the future of that file's bytes on the cluster
+
+    def files_of(task: dict) -> dict:
+        needed = {ref["sha256"] for ref in task["files"].values()}
+        missing = [sha for sha in needed if sha not in scattered or scattered[sha].status != "finished"]
+        if missing:  # each file once (again, when every copy was lost)
+            futures = client.scatter({f"cosim-file-{sha}": data for sha, data in shipment.contents(missing).items()},
+                                     broadcast=True, hash=False)
+            scattered.update({key.removeprefix("cosim-file-"): future for key, future in futures.items()})
+        return {sha: scattered[sha] for sha in needed}
+
+    def submit(task: dict):
+        if "files" not in task:
+            task.update(shipment.portable(task))  # in place: a run submitted again keeps its crash count
+        return client.submit(execute_shipped, task, files_of(task), pure=False)
 
     def close(interrupted, pending):
         client.cancel(list(pending))
@@ -157,6 +183,7 @@ def dask(address, workers: int | None):
             client.run(free_worker_cache)
         except Exception:  # a worker that died or left: nothing to free there
             pass
+        client.cancel(list(scattered.values()))
         if own:
             client.close()
             if cluster is not None:
@@ -167,4 +194,4 @@ def dask(address, workers: int | None):
     def wait_any(futures):
         return wait(futures, return_when="FIRST_COMPLETED").done
 
-    return Futures(lambda task: client.submit(execute, task, pure=False), wait_any, 2 * n, close), n
+    return Futures(submit, wait_any, 2 * n, close, broken=(KilledWorker, FutureCancelledError)), n

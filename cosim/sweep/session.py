@@ -8,6 +8,8 @@ import os
 import sys
 from pathlib import Path
 
+from ..scenario import Scenario
+from ..scenario import read as read_scenario
 from . import executors
 from .progress import Progress
 from .result import SweepError, SweepResult
@@ -19,11 +21,12 @@ from .store import manifest as make_manifest
 EXECUTORS = ("serial", "pool", "dask")
 
 
-def task_of(run: Run, scenario_path: str, outcome: str | None = None) -> dict:
-    """The plain-data task a worker runs (`outcome`: the analysis's success metric)."""
+def task_of(run: Run, scenario: Scenario, outcome: str | None = None) -> dict:
+    """The plain-data task a worker runs: the run's ids and overrides and the scenario document, read
+    once for the whole sweep (`outcome`: the analysis's success metric)."""
     return {"run_id": run.run_id, "index": run.index, "point": run.point, "replicate": run.replicate,
             "seed": run.seed, "variant": run.variant, "parameters": run.parameters, "overrides": run.overrides,
-            "scenario": scenario_path, "outcome": outcome}
+            "scenario": scenario, "outcome": outcome}
 
 
 def sweep(spec: str | Path | dict | SweepSpec, executor="pool", *, workers: int | None = None,
@@ -82,8 +85,8 @@ def sweep(spec: str | Path | dict | SweepSpec, executor="pool", *, workers: int 
         todo = [r for r in runs if r.run_id not in finished]
         design_ids = {r.run_id for r in runs}
         initial = sum(1 for i in finished if i in design_ids)
-        scenario_path = str(spec.scenario)
-        tasks = (task_of(r, scenario_path, spec.analysis.get("outcome")) for r in todo)
+        document = read_scenario(spec.scenario)  # one document for every run (a worker may not see the file)
+        tasks = (task_of(r, document, spec.analysis.get("outcome")) for r in todo)
 
         if todo:  # build stale FMUs once here, not in every worker at once
             from ..fmu_build import ensure_built

@@ -1,16 +1,18 @@
 """Running one run of a sweep in a worker process (or in-process for the serial executor): the
-task is plain data (scenario path, overrides, ids), the answer the summary row and the frame as
-Parquet bytes. Each run simulates in a forked child of the worker (`isolate`, the default): an FMU
+task is plain data (the scenario document, overrides, ids; on a Dask cluster its files by content), the
+answer the summary row and the frame as Parquet bytes. Each run simulates in a forked child of the worker (`isolate`, the default): an FMU
 that crashes its process fails its run, not the worker and the runs in flight. Without isolation a
 worker keeps one SlaveCache: its FMUs are extracted and instantiated once and fmi2Reset between runs."""
 
 from __future__ import annotations
 
 import io
+import math
 import os
 import socket
 import sys
 import time
+from pathlib import Path
 
 from ..checks import ScenarioError
 
@@ -90,6 +92,46 @@ def execute(task: dict, cache=None) -> dict:
     row.update(status=status, error=error, wall_time_s=time.perf_counter() - started,
                worker=f"{socket.gethostname()}:{os.getpid()}")
     return {"row": row, "frame": payload}
+
+
+def execute_shipped(task: dict, blobs: dict[str, bytes]) -> dict:
+    """A task of a Dask cluster's client, run where none of the client's files may be: its files come by
+    content (`blobs`: SHA-256 -> bytes, sent to this worker once) into this worker's cache, an FMU extracted
+    once (:mod:`cosim.sweep.bundle`); then as :func:`execute`."""
+    from .. import __version__
+    from .bundle import FileCache
+
+    if task.get("cosim_version") not in (None, __version__):  # another cosim may read the scenario otherwise
+        return _refused(task, f"this worker has cosim {__version__}, the client {task['cosim_version']}: install the "
+                        "same version on the workers")
+    try:
+        task = FileCache(shipped_files_folder()).localized(task, blobs)
+    except Exception as exc:  # a full disk, a corrupted transfer: this run's error
+        return _refused(task, f"the scenario's files could not be kept on this worker: {type(exc).__name__}: {exc}")
+    return execute(task)
+
+
+def shipped_files_folder() -> Path:
+    """This worker's cache of files by content: in a Dask worker's own local directory (removed with the
+    worker), else under the temporary directory."""
+    try:
+        from distributed import get_worker
+
+        return Path(get_worker().local_directory) / "cosim-files"
+    except (ImportError, ValueError):  # not inside a Dask worker
+        import tempfile
+
+        return Path(tempfile.gettempdir()) / f"cosim-files-{os.getuid()}"
+
+
+def _refused(task: dict, error: str) -> dict:
+    return task_error(task, error, f"{socket.gethostname()}:{os.getpid()}")
+
+
+def task_error(task: dict, error: str, worker: str = "") -> dict:
+    """The outcome of a task that did not run: its row with status "error", no frame."""
+    row = {**task_row(task), "status": "error", "error": error, "wall_time_s": math.nan, "worker": worker}
+    return {"row": row, "frame": None}
 
 
 def task_row(task: dict) -> dict:

@@ -1,0 +1,238 @@
+"""Sweeps on a real Dask cluster whose workers share no files with the client: a `dask scheduler` and
+two `dask worker` processes on localhost, each worker in a mount namespace of its own in which the
+project checkout and the temporary directory (where the client's scenario, CSV profile and sweep
+folders are) are empty filesystems, with cosim installed from a wheel into the workers' own folder —
+what a worker on another machine has. Results must equal the serial executor's, also after a worker
+is killed in the middle of the sweep."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+import cosim
+import cosim.sweep as sweep_module
+
+ROOT = Path(__file__).resolve().parent.parent
+DASK = Path(sys.executable).parent / "dask"
+# run inside the worker's new mount namespace: keep the Python environment (bound aside, then back at
+# its own path), hide the temporary directory, the checkout and the user's cache folder under empty
+# tmpfs, then become the worker
+HIDE = r"""
+set -e
+keep="$1"; aside="$2"; shift 2
+mount --bind "$keep" "$aside"
+for hidden in "$TMP_DIR" "$CHECKOUT" "$USER_CACHE"; do
+    if [ -d "$hidden" ]; then mount -t tmpfs tmpfs "$hidden"; fi
+done
+mkdir -p "$keep"
+mount --move "$aside" "$keep"
+exec "$@"
+"""
+SWEEP_TIMEOUT_S = 240
+
+
+def _stop(processes) -> None:
+    for proc in processes:
+        if proc.poll() is None:
+            proc.terminate()
+    for proc in processes:
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+class Cluster:
+    """A scheduler and hidden workers, started and stopped by the fixture."""
+
+    def __init__(self, stage: Path):
+        self.stage = stage
+        self.scheduler = None
+        self.workers: list[subprocess.Popen] = []
+        self.address = ""
+
+    def start(self, n_workers: int = 2) -> None:
+        # what a worker needs: cosim installed (not the checkout) and its dependencies
+        site = self.stage / "site"
+        subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(site), str(ROOT)],
+                       check=True, capture_output=True, timeout=300, cwd=self.stage)
+        scheduler_file = self.stage / "scheduler.json"
+        self.scheduler = subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", "0",
+                                           "--no-dashboard", "--scheduler-file", str(scheduler_file)],
+                                          cwd=self.stage, stdout=subprocess.DEVNULL,
+                                          stderr=open(self.stage / "scheduler.log", "wb"))
+        deadline = time.monotonic() + 60
+        while not scheduler_file.is_file() and time.monotonic() < deadline:
+            assert self.scheduler.poll() is None, (self.stage / "scheduler.log").read_text()
+            time.sleep(0.05)
+        self.address = json.loads(scheduler_file.read_text())["address"]
+        for _ in range(n_workers):
+            self.add_worker()
+
+    def add_worker(self) -> subprocess.Popen:
+        k = len(self.workers)
+        work = self.stage / f"worker-{k}"
+        (work / "home").mkdir(parents=True)
+        environment = sys.prefix if Path(sys.prefix).is_relative_to(ROOT) or \
+            Path(sys.prefix).is_relative_to(tempfile.gettempdir()) else str(self.stage / "no-environment")
+        (self.stage / f"aside-{k}").mkdir()
+        env = {"PATH": os.environ.get("PATH", "/usr/bin:/bin"), "PYTHONPATH": str(self.stage / "site"),
+               "HOME": str(work / "home"), "TMP_DIR": tempfile.gettempdir(), "CHECKOUT": str(ROOT),
+               "USER_CACHE": str(Path.home() / ".cache"), "PYTHONDONTWRITEBYTECODE": "1"}
+        worker = subprocess.Popen(
+            ["unshare", "--mount", "--propagation", "private", "sh", "-c", HIDE, "hide", environment,
+             str(self.stage / f"aside-{k}"), str(DASK), "worker", self.address, "--nthreads", "1", "--no-nanny",
+             "--no-dashboard", "--name", f"hidden-{k}", "--local-directory", str(work / "dask")],
+            cwd=work, env=env, stdout=subprocess.DEVNULL, stderr=open(self.stage / f"worker-{k}.log", "wb"))
+        self.workers.append(worker)
+        return worker
+
+    def log(self) -> str:
+        return "\n".join(f"--- {path.name}\n{path.read_text(errors='replace')[-3000:]}"
+                         for path in sorted(self.stage.glob("*.log")))
+
+    def stop(self) -> None:
+        _stop(self.workers + ([self.scheduler] if self.scheduler else []))
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    if shutil.which("unshare") is None:
+        pytest.fail("the cluster test needs util-linux's unshare (Debian: util-linux)")
+    # the workers' folders: outside the temporary directory and the checkout, which they do not see
+    stage = Path(tempfile.mkdtemp(prefix="cosim-cluster-", dir="/var/tmp"))
+    cluster = Cluster(stage)
+    try:
+        cluster.start()
+        from distributed import Client
+
+        with Client(cluster.address, timeout=60) as client:
+            try:
+                client.wait_for_workers(2, timeout=90)
+            except Exception:
+                pytest.fail(f"the workers did not join the scheduler:\n{cluster.log()}")
+        yield cluster
+    finally:
+        cluster.stop()
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+@pytest.fixture
+def client(cluster):
+    from distributed import Client
+
+    with Client(cluster.address, timeout=60) as client:
+        yield client
+
+
+SCENARIO = ROOT / "scenarios" / "constant_force_stiffness_jump.toml"
+
+
+def client_files(tmp_path: Path) -> Path:
+    """A scenario in the client's temporary folder: FMUs by name and one by a relative path, the
+    reference force from a CSV file beside it, a sweep spec over it."""
+    (tmp_path / "fmus").mkdir()
+    shutil.copy(ROOT / "fmus" / "CablePlant.fmu", tmp_path / "fmus" / "Cable.fmu")
+    (tmp_path / "force.csv").write_text("time,force\n0.0,0.0\n0.3,15.0\n1.0,25.0\n")
+    text = SCENARIO.read_text()
+    text = text.replace('fmu = "CablePlant"', 'fmu = "fmus/Cable.fmu"')
+    head, _, tail = text.partition("[reference]")
+    text = head + textwrap.dedent("""\
+        [reference]
+        target = "controller.f_ref"
+        kind = "csv"
+        file = "force.csv"
+        time_column = "time"
+        value_column = "force"
+        """) + tail[tail.index("[[events]]"):]
+    (tmp_path / "scenario.toml").write_text(text)
+    spec = tmp_path / "spec.toml"
+    spec.write_text(textwrap.dedent("""\
+        scenario = "scenario.toml"
+        [design]
+        kind = "grid"
+        replicates = 2
+        seed_parameter = "cable.seed"
+        [parameters]
+        "cable.insulation_thickness" = { values = [3.0e-3, 3.3e-3] }
+        [overrides]
+        "simulation.stop" = 2.5
+        "cable.unevenness_amplitude" = 0.3
+        """))
+    return spec
+
+
+def same_runs(result, reference) -> None:
+    volatile = ["wall_time_s", "worker"]
+    summary, expected = result.summary, reference.summary
+    assert len(summary) == len(expected) and summary.run_id.is_unique  # each run once
+    assert (expected.status == "ok").all(), expected.error.tolist()
+    assert summary.drop(columns=volatile).equals(expected.drop(columns=volatile))
+    for run_id in expected.run_id:
+        assert result.frame(run_id).equals(reference.frame(run_id)), run_id  # bit-identical
+
+
+def test_the_workers_see_neither_the_checkout_nor_the_client_files(client, tmp_path):
+    marker = tmp_path / "client_file.txt"
+    marker.write_text("the client's")
+    for path, visible in [(ROOT / "cosim" / "__init__.py", False), (ROOT / "fmus", False), (marker, False),
+                          (Path(sys.executable), True)]:
+        seen = client.run(os.path.exists, str(path))
+        assert len(seen) == 2 and set(seen.values()) == {visible}, (path, seen)
+    where = client.run(eval, "__import__('cosim').__file__")
+    assert all(not Path(p).is_relative_to(ROOT) for p in where.values()), where  # the installed copy
+
+
+def test_a_sweep_on_hidden_workers_equals_the_serial_sweep(cluster, client, tmp_path):
+    spec = sweep_module.load_spec(client_files(tmp_path))
+    serial = cosim.sweep(spec, "serial", folder=tmp_path / "serial", progress=False)
+    assert serial.summary.frame_file.ne("").all()
+    started = time.monotonic()
+    on_cluster = cosim.sweep(spec, "dask", address=client, folder=tmp_path / "dask", progress=False)
+    assert time.monotonic() - started < SWEEP_TIMEOUT_S
+    same_runs(on_cluster, serial)
+    assert on_cluster.summary.worker.nunique() == 2  # both workers ran some
+    # each worker keeps each file once by its hash (in its own local directory), an FMU extracted there
+    import hashlib
+
+    expected = sorted(hashlib.sha256(p.read_bytes()).hexdigest() for p in
+                      [ROOT / "fmus" / "ServoMotor.fmu", ROOT / "fmus" / "GearTrain.fmu",
+                       tmp_path / "fmus" / "Cable.fmu", tmp_path / "force.csv"])
+    for k in range(2):
+        [cache] = list((cluster.stage / f"worker-{k}" / "dask").rglob("cosim-files"))
+        assert sorted(p.name for p in cache.iterdir()) == expected
+        assert (cache / expected[0]).is_dir() and len(list(cache.glob("*/modelDescription.xml"))) == 3
+
+
+def test_killing_a_worker_mid_sweep_loses_no_run(client, tmp_path):
+    """Last in this module: the cluster goes on with one worker."""
+    spec = sweep_module.load_spec(client_files(tmp_path))
+    serial = cosim.sweep(spec, "serial", folder=tmp_path / "serial", progress=False)
+    pids = client.run(os.getpid)
+    killed = {}
+
+    def kill_a_busy_worker(done, total, row):  # at the first finished run: runs are in flight on both
+        if not killed:
+            busy = {address: keys for address, keys in client.processing().items() if keys}
+            address = next(iter(busy))
+            killed.update(address=address, pid=pids[address], in_flight=len(busy[address]))
+            os.kill(pids[address], signal.SIGKILL)
+
+    on_cluster = cosim.sweep(spec, "dask", address=client, folder=tmp_path / "dask", progress=kill_a_busy_worker)
+    assert killed["in_flight"] >= 1  # a run was lost with the worker ...
+    same_runs(on_cluster, serial)  # ... and done elsewhere: every run once, as the serial sweep has it
+    workers = on_cluster.summary.worker.str.rsplit(":", n=1).str[1].astype(int)
+    assert set(workers) <= set(pids.values())
+    assert (workers != killed["pid"]).sum() >= len(workers) - 1  # the killed worker finished one run at most

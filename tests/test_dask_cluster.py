@@ -15,7 +15,6 @@ import subprocess
 import sys
 import tempfile
 import textwrap
-import time
 from pathlib import Path
 
 import pytest
@@ -184,6 +183,29 @@ def same_runs(result, reference) -> None:
         assert result.frame(run_id).equals(reference.frame(run_id)), run_id  # bit-identical
 
 
+def test_a_worker_keeps_files_by_hash_and_refuses_wrong_bytes_or_another_version(tmp_path):
+    import hashlib
+
+    from cosim.sweep.bundle import FileCache
+    from cosim.sweep.worker import execute_shipped
+
+    cache = FileCache(tmp_path / "cache")
+    fmu = (ROOT / "fmus" / "GearTrain.fmu").read_bytes()
+    sha = hashlib.sha256(fmu).hexdigest()
+    folder = cache.local(sha, "GearTrain.fmu", fmu)
+    assert folder == tmp_path / "cache" / sha and (folder / "modelDescription.xml").is_file()
+    assert cache.local(sha, "GearTrain.fmu", None) == folder  # kept: not sent again, not extracted again
+    assert cosim.descriptions.read_fmu(folder).name == "GearTrain"  # an extracted FMU is read in place
+    with pytest.raises(ValueError, match="do not have the sha256"):
+        cache.local(hashlib.sha256(b"other").hexdigest(), "profile.csv", b"tampered")
+    with pytest.raises(FileNotFoundError, match="not in this worker's cache"):
+        cache.local(hashlib.sha256(b"other").hexdigest(), "profile.csv", None)
+    task = {"run_id": "r", "index": 0, "point": 0, "replicate": 0, "seed": 1, "parameters": {}, "files": {},
+            "cosim_version": "0.0.0-other", "scenario": None, "overrides": {}}
+    row = execute_shipped(task, {})["row"]
+    assert row["status"] == "error" and f"cosim {cosim.__version__}, the client 0.0.0-other" in row["error"]
+
+
 def test_the_workers_see_neither_the_checkout_nor_the_client_files(client, tmp_path):
     marker = tmp_path / "client_file.txt"
     marker.write_text("the client's")
@@ -195,13 +217,16 @@ def test_the_workers_see_neither_the_checkout_nor_the_client_files(client, tmp_p
     assert all(not Path(p).is_relative_to(ROOT) for p in where.values()), where  # the installed copy
 
 
-def test_a_sweep_on_hidden_workers_equals_the_serial_sweep(cluster, client, tmp_path):
+def test_a_sweep_on_hidden_workers_equals_the_serial_sweep(cluster, tmp_path):
     spec = sweep_module.load_spec(client_files(tmp_path))
     serial = cosim.sweep(spec, "serial", folder=tmp_path / "serial", progress=False)
     assert serial.summary.frame_file.ne("").all()
-    started = time.monotonic()
-    on_cluster = cosim.sweep(spec, "dask", address=client, folder=tmp_path / "dask", progress=False)
-    assert time.monotonic() - started < SWEEP_TIMEOUT_S
+    # from the command line, as a user points a sweep at a cluster
+    done = subprocess.run([sys.executable, "-m", "cosim.sweep", str(tmp_path / "spec.toml"), "--dask", cluster.address,
+                           "-o", str(tmp_path / "dask"), "-q"], capture_output=True, text=True,
+                          timeout=SWEEP_TIMEOUT_S, cwd=tmp_path)
+    assert done.returncode == 0, done.stdout + done.stderr + cluster.log()
+    on_cluster = cosim.read(tmp_path / "dask")
     same_runs(on_cluster, serial)
     assert on_cluster.summary.worker.nunique() == 2  # both workers ran some
     # each worker keeps each file once by its hash (in its own local directory), an FMU extracted there

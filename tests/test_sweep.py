@@ -148,6 +148,35 @@ def test_executors_give_identical_runs(tmp_path):
             assert results[executor].frame(run_id).equals(frame), (executor, run_id)  # bit-identical
 
 
+def test_a_run_whose_worker_died_runs_again_once_then_is_an_error():
+    """A cluster's run lost with its worker (KilledWorker, lost files): submitted again, alone; twice lost: an
+    error row, and the sweep goes on."""
+    import concurrent.futures as cf
+
+    from cosim.sweep.executors import Futures
+
+    class WorkerDied(Exception):
+        pass
+
+    attempts: dict[str, int] = {}
+
+    def run(task):
+        attempts[task["run_id"]] = attempts.get(task["run_id"], 0) + 1
+        if task["run_id"] == "lost twice" or (task["run_id"] == "lost once" and attempts["lost once"] == 1):
+            raise WorkerDied("its worker was killed")
+        return {"row": {"run_id": task["run_id"], "status": "ok"}, "frame": None}
+
+    tasks = [{"run_id": name, "index": k, "point": k, "replicate": 0, "seed": 1, "parameters": {}}
+             for k, name in enumerate(["fine", "lost once", "lost twice"])]
+    with cf.ThreadPoolExecutor(2) as pool:
+        futures = Futures(lambda task: pool.submit(run, task), lambda fs: cf.wait(fs, return_when=cf.FIRST_COMPLETED).done,
+                          4, lambda *_: None, broken=(WorkerDied,))
+        rows = {out["row"]["run_id"]: out["row"] for out in futures.map_unordered(iter(tasks))}
+    assert attempts == {"fine": 1, "lost once": 2, "lost twice": 2}
+    assert rows["fine"]["status"] == rows["lost once"]["status"] == "ok"
+    assert rows["lost twice"]["status"] == "error" and "WorkerDied: its worker was killed" in rows["lost twice"]["error"]
+
+
 # ---- resume after kill -9 ---------------------------------------------------------------------------
 
 

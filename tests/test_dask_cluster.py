@@ -242,6 +242,30 @@ def test_a_sweep_on_hidden_workers_equals_the_serial_sweep(cluster, tmp_path):
         assert (cache / expected[0]).is_dir() and len(list(cache.glob("*/modelDescription.xml"))) == 3
 
 
+def test_an_ssp_archive_sweep_on_hidden_workers_equals_the_serial_sweep(cluster, client, test_fmus, tmp_path):
+    """A scenario that references an SSP archive: its FMUs come out of the client's archive cache (which the
+    workers do not see either) and travel by content like any other."""
+    from cosim.ssp import export_ssp
+
+    scenario = (ROOT / "tests" / "models" / "oscillator.toml").read_text()
+    for name, path in test_fmus.items():
+        scenario = scenario.replace(f"../../build/test_fmus/{name}.fmu", path)
+    (tmp_path / "oscillator.toml").write_text(scenario)
+    export_ssp(cosim.load(tmp_path / "oscillator.toml"), tmp_path / "oscillator.ssp")
+    (tmp_path / "with_archive.toml").write_text('ssp = "oscillator.ssp"\n[simulation]\nstop = 0.5\n')
+    (tmp_path / "spec.toml").write_text(textwrap.dedent("""\
+        scenario = "with_archive.toml"
+        [parameters]
+        "mass.x0" = { values = [0.05, 0.1, 0.2] }
+        "spring.d" = { values = [0.5, 1.0] }
+        """))
+    spec = sweep_module.load_spec(tmp_path / "spec.toml")
+    serial = cosim.sweep(spec, "serial", folder=tmp_path / "serial", progress=False)
+    on_cluster = cosim.sweep(spec, "dask", address=client, folder=tmp_path / "dask", progress=False)
+    same_runs(on_cluster, serial)
+    assert serial.summary["mass.x:max"].nunique() == 3  # the swept values reached the FMUs
+
+
 def test_killing_a_worker_mid_sweep_loses_no_run(client, tmp_path):
     """Last in this module: the cluster goes on with one worker."""
     spec = sweep_module.load_spec(client_files(tmp_path))

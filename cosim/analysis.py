@@ -1,9 +1,9 @@
 """Analyses: the metrics and figures of a run, chosen by the scenario's ``[analysis]`` table.
 
 An analysis declares the *signals* it reads by name (each a 'component.variable' of the scenario,
-with defaults the application knows), computes metrics from a run's frame and draws its figures
-on matplotlib :class:`~matplotlib.figure.Figure` objects (never through pyplot, so the global
-backend is never touched). A scenario without ``[analysis]`` gets :class:`GenericAnalysis`:
+with defaults the application knows), computes metrics from a run's frame and defines its figures
+as :class:`cosim.plots.Chart` objects, drawn on matplotlib :class:`~matplotlib.figure.Figure`
+objects (never through pyplot, so the global backend is never touched) or on an HTML page. A scenario without ``[analysis]`` gets :class:`GenericAnalysis`:
 per-output statistics and one figure per component of its recorded signals. Applications
 register their own (``@register_analysis("name")``)::
 
@@ -40,6 +40,13 @@ def analysis_of(structure) -> "Analysis":
     return (cls or GenericAnalysis)(structure)
 
 
+def recorded_analysis(recorded: dict) -> "Analysis":
+    """The analysis of a run read back, from what its metadata recorded ({"kind", "signals"}): enough
+    for its charts, not its metrics (which the metadata holds)."""
+    cls, _ = find_analysis(recorded.get("kind"))
+    return (cls or GenericAnalysis)(None, recorded.get("signals", {}))
+
+
 @dataclass(frozen=True)
 class Signal:
     """A signal an analysis reads: what it is, the 'component.variable' names it is found under when
@@ -58,18 +65,26 @@ class Analysis:
     KEY_METRICS: tuple[str, ...] = ()  # the metrics a sweep report's overview shows first
     OUTCOME: str | None = None  # a metric that is 1 for a successful run, 0 else: reported as a rate
 
-    def __init__(self, structure):
+    def __init__(self, structure, signals: dict | None = None):
+        """`structure`: the system structure of the runs; None for a run read back from its folder,
+        whose charts need only the `signals` its metadata recorded."""
         self.structure = structure
-        self.signals: dict[str, str] = dict(structure.analysis.signals)
+        self.signals: dict[str, str] = dict(structure.analysis.signals if structure is not None else signals or {})
 
     def metrics(self, frame, fired_events=()) -> dict:
         """Metrics of a run's frame; `fired_events`: the run's condition events that fired (the dicts
         of Execution.fired_log), whose times only the run knows."""
         raise NotImplementedError
 
-    def figures(self, frame, title: str = "") -> dict:
-        """File name -> Figure."""
+    def charts(self, frame, title: str = "") -> dict:
+        """File name -> cosim.plots.Chart: the run's figures, drawn by `figures` or on an HTML page."""
         raise NotImplementedError
+
+    def figures(self, frame, title: str = "") -> dict:
+        """File name -> matplotlib Figure of each chart."""
+        from .plots import draw_all
+
+        return draw_all(self.charts(frame, title))
 
 
 SUFFIX_UNITS = [("_m_per_min", "m/min"), ("_pct", "%"), ("_Ns", "N.s"), ("_N", "N"), ("_V", "V"), ("_s", "s"),
@@ -121,7 +136,7 @@ class GenericAnalysis(Analysis):
             out[f"{column}:mean"] = float(finite.mean()) if len(finite) else math.nan
         return out
 
-    def figures(self, frame, title: str = "") -> dict:
-        from .plots import component_figures
+    def charts(self, frame, title: str = "") -> dict:
+        from .plots import component_charts
 
-        return component_figures(frame, title)
+        return component_charts(frame, title)

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .plots import length_scale, new_figure
+from .plots import GREY, Chart, Panel, Trace, draw, draw_panel, length_scale, new_figure
 
 MAX_GROUPS = 25
 BINS = 10
@@ -110,14 +110,13 @@ def _by_variant(summary: pd.DataFrame):
     return [("", summary)]
 
 
-def plot_metric(result, metric: str, parameter: str, ax=None):
-    """Draw `metric` of a SweepResult against `parameter` onto `ax` (a new Agg figure when None), one
-    curve per variant; returns the axes."""
-    if ax is None:
-        ax = new_figure(6.4, 4.2).add_subplot()
+def metric_panel(result, metric: str, parameter: str) -> Panel:
+    """The panel of `metric` of a SweepResult against `parameter`, one curve per variant: the outcome
+    as a rate with its Wilson band, any other metric as mean ± std with each run as a dot."""
     summary = result.summary
     outcome = metric == outcome_of(result)
     px, punit = length_scale(result.units.get(parameter, "1"), summary[parameter])
+    panel = Panel(title=f"{label(metric)} against {parameter}")
     binned = False
     for variant, group in _by_variant(summary):
         stats = metric_stats(group, metric, parameter, outcome=outcome)
@@ -125,43 +124,45 @@ def plot_metric(result, metric: str, parameter: str, ax=None):
         x = stats[parameter].to_numpy(dtype=float) * px
         name = f"{variant}: " if variant else ""
         if outcome:
-            ax.fill_between(x, stats.ci95_low, stats.ci95_high, alpha=0.2, label=f"{name}95 % Wilson interval")
-            ax.plot(x, stats.rate.to_numpy(), "o-", label=f"{name}{label(metric)} rate")
-            if not variant:
-                for xi, (_, r) in zip(x, stats.iterrows()):
-                    ax.annotate(f"{int(r.successes)}/{int(r.runs)}", (xi, r.rate), textcoords="offset points",
-                                xytext=(0, 6), ha="center", fontsize=7)
+            panel.traces.append(Trace(x, low=stats.ci95_low.to_numpy(), high=stats.ci95_high.to_numpy(),
+                                      label=f"{name}95 % Wilson interval", style="band"))
+            counts = None if variant else [f"{int(r.successes)}/{int(r.runs)}" for _, r in stats.iterrows()]
+            panel.traces.append(Trace(x, stats.rate.to_numpy(), f"{name}{label(metric)} rate", style="points",
+                                      labels=counts))
         else:
             my, yunit = length_scale(_unit(result, metric), summary.get(metric, pd.Series(dtype=float)))
             ok = group[group.status == "ok"]
             if metric in ok and not variant:
-                ax.plot(ok[parameter].to_numpy(dtype=float) * px, ok[metric].to_numpy(dtype=float) * my, ".",
-                        color="0.6", markersize=4, label="runs")
-            ax.errorbar(x, stats["mean"] * my, yerr=stats["std"].fillna(0) * my, fmt="o-", capsize=3,
-                        label=f"{name}mean ± std")
-            ax.set_ylabel(f"{label(metric)} [{yunit}]")
+                panel.traces.append(Trace(ok[parameter].to_numpy(dtype=float) * px, ok[metric].to_numpy(dtype=float)
+                                          * my, "runs", style="dots", color=GREY))
+            panel.traces.append(Trace(x, stats["mean"].to_numpy() * my, f"{name}mean ± std", style="points",
+                                      error=stats["std"].fillna(0).to_numpy() * my))
+            panel.ylabel = f"{label(metric)} [{yunit}]"
     if outcome:
-        ax.set_ylim(-0.03, 1.12)
-        ax.set_ylabel(f"{label(metric)} rate (successes / runs)")
-    ax.set_xlabel(f"{parameter} [{punit}]{' (binned)' if binned else ''}")
-    ax.set_title(f"{label(metric)} against {parameter}", fontsize=10)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
-    return ax
+        panel.ylim = (-0.03, 1.12)
+        panel.ylabel = f"{label(metric)} rate (successes / runs)"
+    panel.xlabel = f"{parameter} [{punit}]{' (binned)' if binned else ''}"
+    return panel
+
+
+def plot_metric(result, metric: str, parameter: str, ax=None):
+    """Draw `metric` of a SweepResult against `parameter` (:func:`metric_panel`) onto `ax` (a new Agg
+    figure when None); returns the axes."""
+    if ax is None:
+        ax = new_figure(6.4, 4.2).add_subplot()
+    return draw_panel(ax, metric_panel(result, metric, parameter))
+
+
+def overview_chart(result, parameter: str) -> Chart:
+    """The key metrics of a SweepResult against `parameter` in a 2 x 2 grid."""
+    panels = [metric_panel(result, metric, parameter) for metric in key_metrics(result)[:MAX_OVERVIEW]]
+    return Chart(panels, size=(10, 7), rows=2, columns=2, title=result.manifest.get("title") or "")
 
 
 def overview(result, parameter: str, axes=None):
-    """The key metrics of a SweepResult against `parameter` in a 2 x 2 grid; returns the figure."""
-    if axes is None:
-        axes = new_figure(10, 7).subplots(2, 2)
-    axes = np.asarray(axes).ravel()
-    metrics = key_metrics(result)
-    for k, ax in enumerate(axes):
-        if k < len(metrics):
-            plot_metric(result, metrics[k], parameter, ax=ax)
-        else:
-            ax.set_axis_off()
-    return axes[0].figure
+    """The key metrics of a SweepResult against `parameter` in a 2 x 2 grid (:func:`overview_chart`),
+    onto `axes` when given; returns the figure."""
+    return draw(overview_chart(result, parameter), axes)
 
 
 def _fmt(value: float, unit: str, scale: tuple[float, str] | None = None) -> str:
@@ -306,7 +307,6 @@ def report(folder: str | Path, output: str | Path | None = None, metrics: list[s
                 ax.figure.savefig(path, dpi=110)
                 files.append(path)
             fig = overview(result, parameter)
-            fig.suptitle(result.manifest.get("title") or "", fontsize=11)
             path = out / f"overview__{parameter}.png"
             fig.savefig(path, dpi=110)
             files.append(path)

@@ -61,17 +61,22 @@ class Result:
             return self.structure.title
         return str(self.metadata.get("title") or (self.folder.name if self.folder else "run"))
 
-    def figures(self) -> dict:
-        """File name -> matplotlib Figure of this run: its analysis's figures, or for a result read
-        back (no structure) the recorded signals of each component."""
-        from .analysis import analysis_of
-        from .plots import component_figures
+    def charts(self) -> dict:
+        """File name -> cosim.plots.Chart of this run: its analysis's figures (for a result read back,
+        the analysis its metadata recorded; without one, the recorded signals of each component)."""
+        from .analysis import analysis_of, recorded_analysis
 
         if not len(self.frame):
             return {}
-        if self.structure is None:
-            return component_figures(self.frame, self.title)
-        return analysis_of(self.structure).figures(self.frame, self.title)
+        if self.structure is not None:
+            return analysis_of(self.structure).charts(self.frame, self.title)
+        return recorded_analysis(self.metadata.get("analysis") or {}).charts(self.frame, self.title)
+
+    def figures(self) -> dict:
+        """File name -> matplotlib Figure of each of `charts`."""
+        from .plots import draw_all
+
+        return draw_all(self.charts())
 
     def summary_text(self) -> str:
         lines = [f"**{self.title}** — status {self.status}, {self.simulated_time:.4g} s simulated in "

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from ..analysis import Analysis, Signal, register_analysis
 from . import metrics as _metrics
-from .plots import run_figures
+from .plots import run_charts
 
 SIGNALS = {
     "force": Signal("contact force on the blade [N]", ("cable.f",), required=True),
@@ -70,5 +70,5 @@ class StrippingAnalysis(Analysis):
     def metrics(self, frame, fired_events=()) -> dict:
         return _metrics.compute(frame, self.signals, **self.context(fired_events))
 
-    def figures(self, frame, title: str = "") -> dict:
-        return run_figures(frame, self.signals, title)
+    def charts(self, frame, title: str = "") -> dict:
+        return run_charts(frame, self.signals, title)

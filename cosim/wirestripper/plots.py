@@ -1,13 +1,13 @@
 """The wire stripper's figures: contact force against the reference, blade position, motor voltage and
 current, the force-tracking figure of the paper's Figs. 6-9, and the controller comparison. Columns
-are found by the analysis's signals; figures are drawn on Figure objects (cosim.plots)."""
+are found by the analysis's signals; each figure is a cosim.plots.Chart, drawn as a PNG or on an HTML page."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from ..analysis import signal_values
-from ..plots import line_figure, new_figure
+from ..plots import BLACK, Chart, Panel, Trace, draw_all, line_chart
 
 # file -> (quantity, unit, [(signal, label), ...])
 RUN_FIGURES = {
@@ -21,41 +21,33 @@ RUN_FIGURES = {
 PAPER_PAIR = ("rls_impedance", "general_impedance")
 
 
-def tracking_figure(curves: dict, time, reference, title: str):
+def tracking_chart(curves: dict, time, reference, title: str) -> Chart:
     """Force response against the reference (top) and the tracking error (bottom), paper Figs. 6-9."""
-    fig = new_figure(7.5, 5.2)
-    top, bottom = fig.subplots(2, 1, sharex=True)
-    if reference is not None:
-        top.plot(time, reference, "k--", linewidth=1.0, label="reference f_r")
+    top = Panel([Trace(time, reference, "reference f_r", color=BLACK, dashed=True, width=1.0)] if reference is not None
+                else [], ylabel="contact force [N]", title=title, legend_columns=2)
+    bottom = Panel(xlabel="time [s]", ylabel="error f − f_r [N]", legend_size=0)
     for label, force in curves.items():
-        top.plot(time, force, linewidth=1.1, label=label)
+        top.traces.append(Trace(time, force, label))
         if reference is not None:
-            bottom.plot(time, force - reference, linewidth=1.0, label=label)
-    top.set_ylabel("contact force [N]")
-    bottom.set_ylabel("error f − f_r [N]")
-    bottom.set_xlabel("time [s]")
-    for ax in (top, bottom):
-        ax.grid(True, alpha=0.3)
-    top.legend(loc="best", fontsize=7, ncol=2)
-    top.set_title(title, fontsize=9)
-    return fig
+            bottom.traces.append(Trace(time, force - reference, label, width=1.0))
+    return Chart([top, bottom], size=(7.5, 5.2), share_x=True)
 
 
-def run_figures(frame, signals: dict, title: str = "") -> dict:
-    figures = {}
+def run_charts(frame, signals: dict, title: str = "") -> dict[str, Chart]:
+    charts = {}
     time = frame.index.to_numpy()
     for filename, (quantity, unit, lines) in RUN_FIGURES.items():
         curves = {label: values for signal, label in lines
                   if (values := signal_values(frame, signals, signal)) is not None}
         if curves:
-            figures[filename] = line_figure(time, curves, quantity, unit, title)
+            charts[filename] = line_chart(time, curves, quantity, unit, title)
     force, reference = signal_values(frame, signals, "force"), signal_values(frame, signals, "force_reference")
     if force is not None and reference is not None:
-        figures["force_tracking.png"] = tracking_figure({"contact force f": force}, time, reference, title)
-    return figures
+        charts["force_tracking.png"] = tracking_chart({"contact force f": force}, time, reference, title)
+    return charts
 
 
-def comparison_figures(frames: dict, signals: dict, title: str = "") -> dict:
+def comparison_charts(frames: dict, signals: dict, title: str = "") -> dict[str, Chart]:
     """comparison_force.png (every controller) and rls_vs_general.png (the paper's pair), from the
     frames of each controller on the same cable."""
     if not frames:
@@ -74,16 +66,20 @@ def comparison_figures(frames: dict, signals: dict, title: str = "") -> dict:
             reference = signal_values(frame, signals, "force_reference")
     supervised = {k: v for k, v in curves.items() if k.endswith(" + supervisor")}
     curves = {k: v for k, v in curves.items() if k not in supervised}
-    figures = {"comparison_force.png": tracking_figure(curves, time, reference,
-                                                       title or "force tracking, every controller (nominal cable)")}
+    charts = {"comparison_force.png": tracking_chart(curves, time, reference,
+                                                     title or "force tracking, every controller (nominal cable)")}
     if supervised:
-        figures["comparison_force_supervisor.png"] = tracking_figure(
+        charts["comparison_force_supervisor.png"] = tracking_chart(
             supervised, time, reference, "force, every controller with the identification-based stop (nominal cable)")
     pair = {k: v for k, v in curves.items() if k in PAPER_PAIR}
     if len(pair) == 2:
-        figures["rls_vs_general.png"] = tracking_figure(pair, time, reference,
-                                                        "RLS impedance against general impedance (nominal cable)")
-    return figures
+        charts["rls_vs_general.png"] = tracking_chart(pair, time, reference,
+                                                      "RLS impedance against general impedance (nominal cable)")
+    return charts
+
+
+def comparison_figures(frames: dict, signals: dict, title: str = "") -> dict:
+    return draw_all(comparison_charts(frames, signals, title))
 
 
 def accuracy_figure(frame):

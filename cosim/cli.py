@@ -239,12 +239,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "report",
-        help="figures and a text summary of a sweep folder",
-        description="Plot each metric of a sweep against each swept parameter (the analysis's outcome as a "
-        "rate with a 95%% Wilson interval; the other metrics as mean and standard deviation over the "
-        "completed runs; one curve per variant) into SWEEP_DIR/report/, with an overview of the analysis's "
-        "key metrics, and write and print report.md, a short text summary (with the variants side by side "
-        "and paired Wilcoxon tests when the sweep has variants).",
+        help="an interactive HTML page of a run, sweep or application folder; a sweep's figures and summary",
+        description="Write FOLDER/report.html, one self-contained interactive page (plotly.js embedded: it works "
+        "offline) of a run folder (status, signals against time, metrics, scenario, provenance), a sweep folder "
+        "or a folder an installed application claims. Of a sweep also plot each metric against each swept "
+        "parameter (the analysis's outcome as a rate with a 95%% Wilson interval; the other metrics as mean and "
+        "standard deviation over the completed runs; one curve per variant) into FOLDER/report/ as PNGs, with "
+        "an overview of the analysis's key metrics, and write and print report.md, a short text summary (with "
+        "the variants side by side and paired Wilcoxon tests when the sweep has variants). Exit code 2 for a "
+        "folder that is none of these.",
     )
     from .report import add_arguments as report_arguments
 

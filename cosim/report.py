@@ -1,5 +1,6 @@
 """`cosim report SWEEP_DIR`: figures of each metric against each swept parameter and a short text
-summary of a sweep folder (see :mod:`cosim.sweep`).
+summary of a sweep folder (see :mod:`cosim.sweep`); `cosim report FOLDER` also writes the folder's
+interactive HTML page (:mod:`cosim.html_report`: of a run, a sweep, or an application's folder).
 
 For each swept parameter p the runs are grouped by p's value (by ten equal-width bins of p when it
 takes more than 25 values, as a random or Latin-hypercube design does); other swept parameters and
@@ -12,8 +13,9 @@ the replicates are pooled within a group, the variants (if any) are kept apart.
 
 Written into ``SWEEP_DIR/report/`` (or ``-o``): ``<metric>__<parameter>.png`` for every numeric
 metric, ``overview__<parameter>.png`` (the analysis's key metrics) and ``report.md``, which is also
-printed; a sweep with variants gets the table of :func:`cosim.stats.variant_table` too. Figures are
-drawn on Agg canvases (no pyplot state), or onto the axes given to :func:`plot_metric` (a notebook).
+printed; a sweep with variants gets the table of :func:`cosim.stats.variant_table` too. Each figure
+is a :class:`cosim.plots.Chart` (:func:`metric_panel`, :func:`overview_chart`), drawn on Agg canvases
+(no pyplot state), onto the axes given to :func:`plot_metric` (a notebook), or on the HTML page.
 """
 
 from __future__ import annotations
@@ -318,23 +320,40 @@ def report(folder: str | Path, output: str | Path | None = None, metrics: list[s
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The arguments of `cosim report` (also `python -m cosim.report`)."""
-    p.add_argument("folder", metavar="SWEEP_DIR", help="a sweep folder (written by cosim sweep)")
-    p.add_argument("-o", "--output", help="where to write the figures and report.md (default SWEEP_DIR/report)")
-    p.add_argument("--metrics", help="comma-separated metrics to plot (default: all)")
-    p.add_argument("-q", "--quiet", action="store_true", help="do not print the summary")
+    p.add_argument("folder", metavar="FOLDER", help="a run folder (cosim run), a sweep folder (cosim sweep) or a "
+                   "folder an installed application claims")
+    p.add_argument("-o", "--output", help="the HTML page to write (a name ending in .html), or a folder for the page "
+                   "and a sweep's figures and report.md (default FOLDER/report.html and FOLDER/report/)")
+    p.add_argument("--open", action="store_true", help="open the page in the web browser once it is written")
+    p.add_argument("--metrics", help="of a sweep: comma-separated metrics to plot as PNGs (default: all)")
+    p.add_argument("-q", "--quiet", action="store_true", help="do not print a sweep's summary")
 
 
 def command(args) -> int:
+    """Exit 2, with a message and no traceback, for a folder that is none cosim can report on."""
+    import webbrowser
+
+    from .html_report import PAGE_FILE, ReportError, SweepPage, page_kind_of, write_page
     from .sweep import SweepError
 
+    folder = Path(args.folder)
+    out = Path(args.output) if args.output else None
+    page_file = out if out is not None and out.suffix == ".html" else (out / PAGE_FILE if out is not None else None)
     try:
-        text, files = report(args.folder, args.output, args.metrics.split(",") if args.metrics else None)
-    except SweepError as exc:
+        if isinstance(page_kind_of(folder), SweepPage):  # the PNGs and report.md, for papers
+            text, files = report(folder, out if page_file != out else None,
+                                 args.metrics.split(",") if args.metrics else None)
+            if not args.quiet:
+                print(text)
+            print(f"wrote {len(files) - 1} figures and {files[-1]}")
+        path = write_page(folder, page_file)
+    except (ReportError, SweepError) as exc:
         print(f"cosim report: {exc}", file=sys.stderr)
         return 2
-    if not args.quiet:
-        print(text)
-    print(f"wrote {len(files) - 1} figures and {files[-1]}")
+    print(f"wrote {path}")
+    if args.open:
+        webbrowser.open(path.resolve().as_uri())
+        print(f"opened {path} in the web browser")
     return 0
 
 

@@ -7,7 +7,8 @@ and figures (:mod:`.analysis`, :mod:`.metrics`, :mod:`.plots`) —, the paper's 
 Found by the engine through the ``cosim.applications`` entry point; importing it registers the
 blocks and the analysis."""
 
-from . import analysis, baselines, controllers  # noqa: F401  (register the blocks and the analysis)
+from . import analysis, baselines, controllers, report_page  # noqa: F401  (register the blocks, the analysis,
+# and the page of a comparison folder)
 
 
 def compare(scenario, *args, **kwargs):

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..analysis import signal_values
-from ..plots import BLACK, Chart, Panel, Trace, draw_all, line_chart
+from ..plots import BLACK, Chart, Panel, Trace, line_chart
 
 # file -> (quantity, unit, [(signal, label), ...])
 RUN_FIGURES = {
@@ -76,10 +76,6 @@ def comparison_charts(frames: dict, signals: dict, title: str = "") -> dict[str,
         charts["rls_vs_general.png"] = tracking_chart(pair, time, reference,
                                                       "RLS impedance against general impedance (nominal cable)")
     return charts
-
-
-def comparison_figures(frames: dict, signals: dict, title: str = "") -> dict:
-    return draw_all(comparison_charts(frames, signals, title))
 
 
 def accuracy_figure(frame):

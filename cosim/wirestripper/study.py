@@ -220,12 +220,18 @@ class Comparison:
             summary = summary[summary.run_id.isin(self.nominal_ids)]
         return {row.variant: self.nominal.frame(row.run_id) for _, row in summary.iterrows() if row.frame_file}
 
-    def figures(self) -> dict:
+    def charts(self) -> dict:
+        """File name -> cosim.plots.Chart: the controllers' force tracking on the nominal cable."""
         from ..runner import structure_of
-        from .plots import comparison_figures
+        from .plots import comparison_charts
 
         structure = structure_of(self.trials.manifest["scenario_file"])
-        return comparison_figures(self.nominal_frames(), structure.analysis.signals)
+        return comparison_charts(self.nominal_frames(), structure.analysis.signals)
+
+    def figures(self) -> dict:
+        from ..plots import draw_all
+
+        return draw_all(self.charts())
 
     def _ipython_display_(self):
         from IPython.display import Image, Markdown, display
@@ -235,6 +241,18 @@ class Comparison:
         display(Markdown(format_table(self.table)))
         for fig in self.figures().values():
             display(Image(data=png_bytes(fig), format="png"))
+
+
+COMPARISON_FILES = ("trials", "nominal", "table.csv")  # what makes a folder a comparison's
+
+
+def open_comparison(folder: str | Path) -> Comparison:
+    """A comparison folder written by `compare` read back (its table from table.csv)."""
+    from ..sweep import open_sweep
+
+    folder = Path(folder)
+    return Comparison(open_sweep(folder / "trials"), open_sweep(folder / "nominal"), pd.read_csv(folder / "table.csv"),
+                      folder)
 
 
 def compare(scenario, n: int = 20, seed: int = 0, controllers: list[str] | None = None, *, executor="pool",

@@ -112,6 +112,8 @@ FIGURES_SCRIPT = """() => Array.from(document.querySelectorAll('.js-plotly-plot'
 def opened(browser, path: Path, kind: str):
     """The page of `path` loaded in a fresh browser context, every request but its own file aborted;
     yields (page, problems) and keeps a full-page screenshot as ARTIFACTS/<kind>.png."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
     context = browser.new_context(viewport={"width": 1300, "height": 900})
     try:
         page = context.new_page()
@@ -129,9 +131,13 @@ def opened(browser, path: Path, kind: str):
 
         page.route("**/*", route)
         page.goto(url, wait_until="load")
-        page.wait_for_function("document.querySelectorAll('.js-plotly-plot .main-svg').length >= "
-                               "+document.body.dataset.figures", timeout=20_000)
+        try:
+            page.wait_for_function("document.querySelectorAll('.js-plotly-plot .main-svg').length >= "
+                                   "+document.body.dataset.figures", timeout=15_000)
+        except PlaywrightTimeout:
+            pytest.fail(f"{path} did not draw its figures within 15 s: {problems}")
         yield page, problems
+        assert problems == {"console": [], "pageerror": [], "requests": []}  # also after the test's clicks
         ARTIFACTS.mkdir(parents=True, exist_ok=True)
         page.screenshot(path=str(ARTIFACTS / f"{kind}.png"), full_page=True)
     finally:

@@ -166,7 +166,7 @@ def draw_panel(ax, panel: Panel):
             ax.errorbar(trace.x, trace.y, yerr=trace.error, fmt="o", linestyle=line, capsize=3, **style)
         else:
             ax.plot(trace.x, trace.y, linestyle=line, linewidth=trace.width, **style)
-        for xi, yi, text in zip(trace.x, trace.y, trace.labels or []):
+        for xi, yi, text in zip(trace.x, trace.y, trace.labels) if trace.labels else ():
             ax.annotate(text, (xi, yi), textcoords="offset points", xytext=(0, 6), ha="center", fontsize=7)
     if panel.xlog:
         ax.set_xscale("log")

@@ -340,7 +340,7 @@ def command(args) -> int:
     out = Path(args.output) if args.output else None
     page_file = out if out is not None and out.suffix == ".html" else (out / PAGE_FILE if out is not None else None)
     try:
-        if isinstance(page_kind_of(folder), SweepPage):  # the PNGs and report.md, for papers
+        if isinstance(page_kind_of(folder), SweepPage):  # the PNGs and report.md stay, for print
             text, files = report(folder, out if page_file != out else None,
                                  args.metrics.split(",") if args.metrics else None)
             if not args.quiet:

@@ -66,7 +66,9 @@ def folders(tmp_path_factory):
     (base / "refusing_block.py").write_text(REFUSING_BLOCK)
     scenario = base / "refusing.toml"
     scenario.write_text((SCENARIOS / "default.toml").read_text()
-                        + '\n[components.checker]\nblock = "refusing_block:RefusesNegative"\n')
+                        + '\n[components.checker]\nblock = "refusing_block:RefusesNegative"\n'
+                        # the blade rotates later: a stripping operation, whose success rate is drawn
+                        + '\n[[events]]\ntime = 0.6\nset = "cable.rotation_speed"\nvalue = 5.0\n')
     spec = {"title": "three cables, the last one refused", "scenario": str(scenario), "design": {"kind": "list"},
             "parameters": {"checker.value": {"values": [0.0, 0.0, -1.0]},
                            "cable.insulation_thickness": {"values": [3.0e-3, 3.2e-3, 3.1e-3]}},
@@ -218,6 +220,7 @@ def test_the_sweep_page_in_a_browser(folders, browser):
     assert list(summary.status) == ["ok", "ok", "failed"]
     # a figure per metric that some run has a number of, against each swept parameter
     numeric = [m for m in result.metrics if np.isfinite(summary[m].astype(float)).any()]
+    assert "success" in numeric  # the outcome: its rate with the Wilson band
     with opened(browser, path, "sweep") as (page, problems):
         check_drawn(page, problems, len(numeric) * len(result.parameters))
         assert page.locator("#status").inner_text() == "failed"

@@ -5,7 +5,7 @@ and figures (:mod:`.analysis`, :mod:`.metrics`, :mod:`.plots`) —, the paper's 
 (:mod:`.reference`). The plant itself is the three FMUs built from ``models_src/``.
 
 Found by the engine through the ``cosim.applications`` entry point; importing it registers the
-blocks and the analysis."""
+blocks, the analysis and the HTML page of a comparison folder."""
 
 from . import analysis, baselines, controllers, report_page  # noqa: F401  (register the blocks, the analysis,
 # and the page of a comparison folder)

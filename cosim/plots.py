@@ -217,21 +217,22 @@ COLOURS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e
 
 def envelope(y, max_points: int) -> np.ndarray:
     """Indices of at most `max_points` samples of `y` that keep its peaks: `y` cut into max_points/2
-    bins of equal length, of each bin the sample of its minimum and that of its maximum, in order. A
-    bin of NaNs only keeps one (a gap stays a gap)."""
+    bins of equal length (± 1 sample), of each bin the sample of its minimum and that of its maximum,
+    in order. A bin of NaNs only keeps its first (a gap stays a gap)."""
     y = np.asarray(y, dtype=float)
     n = len(y)
     if n <= max_points:
         return np.arange(n)
     bins = max(max_points // 2, 1)
-    size = -(-n // bins)
-    cells = np.concatenate([y, np.full(bins * size - n, np.nan)]).reshape(bins, size)
-    missing = np.isnan(cells)
-    start = np.arange(bins) * size
-    lowest = start + np.where(missing, np.inf, cells).argmin(axis=1)
-    highest = start + np.where(missing, -np.inf, cells).argmax(axis=1)
-    kept = np.unique(np.concatenate([lowest, highest]))
-    return kept[kept < n]
+    size, longer = divmod(n, bins)  # the first `longer` bins have one sample more
+    split = longer * (size + 1)
+    kept = []
+    for offset, cells in ((0, y[:split].reshape(longer, size + 1)), (split, y[split:].reshape(bins - longer, size))):
+        missing = np.isnan(cells)
+        start = offset + np.arange(len(cells)) * cells.shape[1]
+        kept += [start + np.where(missing, np.inf, cells).argmin(axis=1),
+                 start + np.where(missing, -np.inf, cells).argmax(axis=1)]
+    return np.unique(np.concatenate(kept))
 
 
 def _rgba(colour: str, alpha: float) -> str:

@@ -39,12 +39,12 @@ from cosim.blocks import PythonBlock, output, parameter
 
 
 class RefusesNegative(PythonBlock):
-    """Fails its run (a Python exception) when its parameter is negative; else emits nothing."""
+    """Fails its run (a Python exception) at t = 0.2 s when its parameter is negative."""
 
     VARIABLES = [parameter("value", 0.0, "1"), output("y", "1")]
 
     def compute(self, time):
-        if self.values[self.i_value] < 0:
+        if self.values[self.i_value] < 0 and time >= 0.2:
             raise RuntimeError("RefusesNegative refuses a negative value")
         self.values[self.i_y] = self.values[self.i_value]
 '''
@@ -76,10 +76,14 @@ def folders(tmp_path_factory):
     with pytest.MonkeyPatch.context() as patch:
         patch.syspath_prepend(str(base))  # the block's module, for the serial executor's forked runs
         cosim.sweep(cosim.load_spec(spec), "serial", folder=base / "sweep", progress=False)
+    proc = cosim_command("run", str(scenario), "--set", "checker.value=-1", "-o", str(base / "failed_run"),
+                         env={**os.environ, "PYTHONPATH": str(base)})
+    assert proc.returncode == 1, proc.stderr
     scenario = cosim.runner.structure_of(SCENARIOS / "constant_force_stiffness_jump.toml", {"simulation.stop": 1.0})
     cosim.compare(scenario, n=2, controllers=["rls_impedance", "general_impedance"], executor="serial",
                   folder=base / "comparison", progress=False)
-    return {"run": base / "run", "sweep": base / "sweep", "comparison": base / "comparison", "base": base}
+    return {"run": base / "run", "failed_run": base / "failed_run", "sweep": base / "sweep",
+            "comparison": base / "comparison", "base": base}
 
 
 @pytest.fixture(scope="module")
@@ -186,6 +190,38 @@ def test_the_run_page_in_a_browser(folders, browser):
         assert page.locator(".reduced").count() == 0  # 701 samples reach the browser whole
 
 
+def test_the_page_of_a_failed_run_shows_its_error_and_the_rows_before(folders, browser):
+    failed = folders["failed_run"]
+    path = report(failed)
+    meta = json.loads((failed / "metadata.json").read_text())
+    assert meta["status"] == "failed"
+    with opened(browser, path, "failed_run") as (page, problems):
+        check_drawn(page, problems, 4)  # force, position, voltage, current up to the failure
+        assert page.locator("#status").inner_text() == "failed"
+        error = page.locator("pre.error")
+        assert error.is_visible() and "RefusesNegative refuses a negative value" in error.inner_text()
+        assert meta["error"].splitlines()[0] in error.inner_text()
+
+
+def test_the_page_of_a_generic_scenario_draws_each_components_signals(test_fmus, tmp_path, browser):
+    """Any other scenario (two test FMUs, the generic analysis): a figure per component, an axis per unit."""
+    proc = cosim_command("run", str(ROOT / "tests" / "models" / "oscillator.toml"), "--plot", "-o", str(tmp_path / "osc"))
+    assert proc.returncode == 0, proc.stderr
+    path = report(tmp_path / "osc")
+    frame = cosim.results.read_frame(tmp_path / "osc")
+    components = {column.split(".")[0] for column in frame.columns}
+    units = {component: {frame.attrs["units"][c] for c in frame.columns if c.startswith(component + ".")}
+             for component in components}
+    with opened(browser, path, "generic_run") as (page, problems):
+        drawn = check_drawn(page, problems, len(components))
+        # the axes of each component's figure: one per unit of its signals
+        axes = page.evaluate("() => Array.from(document.querySelectorAll('.js-plotly-plot')).map(plot => "
+                             "plot.querySelectorAll('.cartesianlayer > g.subplot').length)")
+        assert sorted(axes) == sorted(len(u) for u in units.values())
+        assert sum(figure["traces"] for figure in drawn) == len(frame.columns)
+        assert page.locator("#status").inner_text() == "ok" and page.locator("#metrics tbody tr").count() > 0
+
+
 def test_a_long_trace_reaches_the_browser_as_its_envelope(folders, browser, tmp_path):
     """With at most 100 points a trace, every trace of 701 samples is reduced, said under its figure."""
     path = write_page(folders["run"], tmp_path / "reduced.html", max_points=100)
@@ -204,7 +240,7 @@ def test_the_envelope_keeps_every_peak():
     y[spikes] = np.where(np.arange(20) % 2, 5.0, -5.0)
     y[500:900] = np.nan  # a gap stays a gap
     kept = envelope(y, 2_000)
-    assert len(kept) <= 2_000 and np.all(np.diff(kept) > 0)
+    assert 1_990 <= len(kept) <= 2_000 and np.all(np.diff(kept) > 0)  # the budget used, not exceeded
     assert set(spikes) <= set(kept)
     assert np.isnan(y[kept]).any() and np.nanmax(y[kept]) == np.nanmax(y) and np.nanmin(y[kept]) == np.nanmin(y)
     assert list(envelope(y[:50], 2_000)) == list(range(50))  # short traces are left whole

@@ -138,18 +138,6 @@ def line_chart(time, curves: dict, quantity: str, unit: str, title: str = "") ->
     return Chart([Panel(traces, "time [s]", f"{quantity} [{shown}]", title, legend_size=8)])
 
 
-def signals_figure(frame, columns: list[str], units: dict[str, str], title: str = ""):
-    return draw(signals_chart(frame, columns, units, title))
-
-
-def component_figures(frame, title: str = "") -> dict:
-    return draw_all(component_charts(frame, title))
-
-
-def line_figure(time, curves: dict, quantity: str, unit: str, title: str = ""):
-    return draw(line_chart(time, curves, quantity, unit, title))
-
-
 # ---- matplotlib ---------------------------------------------------------------------------------------
 
 

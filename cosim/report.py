@@ -21,6 +21,7 @@ is a :class:`cosim.plots.Chart` (:func:`metric_panel`, :func:`overview_chart`), 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from pathlib import Path
@@ -349,6 +350,9 @@ def command(args) -> int:
         path = write_page(folder, page_file)
     except (ReportError, SweepError) as exc:
         print(f"cosim report: {exc}", file=sys.stderr)
+        return 2
+    except (OSError, json.JSONDecodeError) as exc:  # a folder's file unreadable or cut short
+        print(f"cosim report: cannot read {folder}: {exc}", file=sys.stderr)
         return 2
     print(f"wrote {path}")
     if args.open:

@@ -308,7 +308,10 @@ def scenario_section(page: Page, manifest: dict) -> None:
         pass
     page.code(spec or "(not recorded)", css="spec")
     path = Path(scenario) if scenario else None
-    if path is not None and path.is_file():
+    if manifest.get("scenario_text"):
+        page.paragraph(f"Scenario {scenario}, as the runs got it:")
+        page.code(manifest["scenario_text"], css="scenario")
+    elif path is not None and path.is_file():  # a folder of an earlier cosim, which kept only the hash
         page.paragraph(f"Scenario {path}, as the file reads now (the sweep recorded its hash, under Provenance):")
         page.code(path.read_text(), css="scenario")
     else:
@@ -327,8 +330,12 @@ def sweep_provenance(page: Page, manifest: dict, summary: pd.DataFrame) -> None:
                 "workers": int(summary.worker.nunique()) if "worker" in summary else None,
                 "wall time per run, mean / max [s]": f"{wall.mean():.3f} / {wall.max():.3f}" if len(wall) else None},
                css_id="provenance")
-    page.paragraph("Package versions of the machine that wrote this page:")
-    page.pairs(package_versions())
+    if manifest.get("package_versions"):
+        page.paragraph("Package versions of the machine that ran the sweep:")
+        page.pairs(manifest["package_versions"])
+    else:  # a folder of an earlier cosim
+        page.paragraph("Package versions of the machine that wrote this page (the sweep recorded none):")
+        page.pairs(package_versions())
 
 
 def summary_table(page: Page, summary: pd.DataFrame) -> None:

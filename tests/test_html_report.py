@@ -248,6 +248,8 @@ def test_the_envelope_keeps_every_peak():
 
 def test_the_sweep_page_in_a_browser(folders, browser):
     sweep = folders["sweep"]
+    scenario_file = Path(cosim.read(sweep).manifest["scenario_file"])
+    scenario_file.write_text(scenario_file.read_text() + "\n# edited after the sweep\n")  # the page shows what ran
     path = report(sweep, "-q")
     # the PNGs and report.md of the sweep report stay
     assert (sweep / "report" / "report.md").is_file() and len(list((sweep / "report").glob("*.png"))) > 10
@@ -266,7 +268,8 @@ def test_the_sweep_page_in_a_browser(folders, browser):
         assert failed.count() == 1 and summary.run_id.iloc[2] in failed.inner_text()
         error = page.locator("pre.error")
         assert error.is_visible() and "RefusesNegative refuses a negative value" in error.inner_text()
-        assert "refusing_block:RefusesNegative" in page.locator("pre.scenario").inner_text()
+        scenario = page.locator("pre.scenario").inner_text()
+        assert "refusing_block:RefusesNegative" in scenario and "edited after the sweep" not in scenario
         # sortable: a click on the head of checker.value puts the failed run (-1) first
         table.locator("th", has_text="checker.value").click()
         assert table.locator("tbody tr").first.locator("td").first.inner_text() == summary.run_id.iloc[2]

@@ -68,7 +68,8 @@ def sweep(spec: str | Path | dict | SweepSpec, executor="pool", *, workers: int 
             for path in [folder / SUMMARY_FILE, folder / SUMMARY_CSV, *(folder / RUNS_DIR).glob("*.parquet")]:
                 path.unlink(missing_ok=True)
             rows = []
-        manifest = make_manifest(spec, total)
+        document = read_scenario(spec.scenario)  # one document for every run (a worker may not see the file)
+        manifest = make_manifest(spec, total, document.text)
         if rows and manifest_path.is_file():
             old = json.loads(manifest_path.read_text())
             if old.get("run_ids") != RUN_IDS:
@@ -85,7 +86,6 @@ def sweep(spec: str | Path | dict | SweepSpec, executor="pool", *, workers: int 
         todo = [r for r in runs if r.run_id not in finished]
         design_ids = {r.run_id for r in runs}
         initial = sum(1 for i in finished if i in design_ids)
-        document = read_scenario(spec.scenario)  # one document for every run (a worker may not see the file)
         tasks = (task_of(r, document, spec.analysis.get("outcome")) for r in todo)
 
         if todo:  # build stale FMUs once here, not in every worker at once

@@ -167,9 +167,14 @@ def frame_file(folder: Path, run_id: str) -> Path:
     return Path(folder) / RUNS_DIR / f"{run_id}.parquet"
 
 
-def manifest(spec, total: int) -> dict:
+def manifest(spec, total: int, scenario_text: str | None = None) -> dict:
+    """The sweep folder's manifest.json: the spec, the scenario's text as the runs got it, its hash, the
+    package versions of the machine that ran the sweep, the design's size."""
+    from ..results import package_versions
+
     return {"title": spec.title, "spec_file": str(spec.path) if spec.path else None, "spec_text": spec.text,
-            "scenario_file": str(spec.scenario), "scenario_hash": spec.scenario_hash,
+            "scenario_file": str(spec.scenario), "scenario_text": scenario_text, "scenario_hash": spec.scenario_hash,
+            "package_versions": package_versions(),
             "fingerprint": spec.fingerprint(), "kind": spec.kind, "parameters": list(spec.parameters),
             "links": spec.links, "overrides": spec.overrides, "variants": spec.variants,
             "seed_parameter": spec.seed_parameter, "replicates": spec.replicates, "seed": spec.seed,

@@ -10,7 +10,7 @@ browser as its min/max envelope, which the page says under the figure.
 | page | what it shows |
 |---|---|
 | run | status (and the error), the analysis's figures against time, the metrics, the scenario, provenance (metadata.json) |
-| sweep | each metric against each swept parameter (cosim.report), the summary table, the failed runs, the spec and scenario, provenance (sweep.json) |
+| sweep | each metric against each swept parameter (cosim.report), the summary table, the failed runs, the spec and scenario, provenance (manifest.json) |
 """
 
 from __future__ import annotations

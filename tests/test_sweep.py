@@ -126,6 +126,30 @@ def test_worker_cache_loads_each_fmu_once(tmp_path):
     cache.close()  # a worker frees them at exit; this process goes on
 
 
+def test_a_sweep_on_this_machine_extracts_each_fmu_once_and_runs_it_in_place(tmp_path):
+    import io
+
+    import pandas as pd
+
+    from cosim.sweep.bundle import LocalFiles
+    from cosim.sweep.session import task_of
+
+    spec = sweep_module.load_spec(write_spec(tmp_path, GRID))
+    runs = spec.runs()[:2]
+    files = LocalFiles()
+    try:
+        tasks = [files.localized(task_of(r, cosim.scenario.read(spec.scenario))) for r in runs]
+        placed = [task["scenario"].files for task in tasks]
+        assert set(placed[0]) == {"ServoMotor", "GearTrain", "CablePlant"} and placed[0] == placed[1]  # once
+        assert all((Path(folder) / "modelDescription.xml").is_file() for folder in placed[0].values())
+        out = sweep_module.execute(tasks[0])
+        alone = cosim.run(spec.scenario, runs[0].overrides, write_files=False)  # the FMU archives, extracted per run
+        assert pd.read_parquet(io.BytesIO(out["frame"])).equals(alone.frame)
+    finally:
+        files.close()
+    assert not files.cache.folder.exists()
+
+
 # ---- executors --------------------------------------------------------------------------------------
 
 

@@ -103,3 +103,29 @@ class FileCache:
         files = {reference: self.local(ref["sha256"], ref["name"], blobs.get(ref["sha256"]))
                  for reference, ref in task["files"].items()}
         return {**task, "scenario": dataclasses.replace(scenario, files={**scenario.files, **files})}
+
+
+class LocalFiles:
+    """A sweep on this machine (in-process or a process pool): each file the runs reference kept once for
+    the whole sweep in a scratch folder — an FMU extracted once, not once a run — which every run uses in
+    place; the folder is removed when the sweep ends (or, after a kill, by a later process: scratch.py)."""
+
+    def __init__(self):
+        from ..scratch import new_dir
+
+        self.shipment = Shipment()
+        self.cache = FileCache(new_dir("files"))
+        self.kept: set[str] = set()
+
+    def localized(self, task: dict) -> dict:
+        try:
+            portable = self.shipment.portable(task)
+            missing = {ref["sha256"] for ref in portable["files"].values()} - self.kept
+            localized = self.cache.localized(portable, self.shipment.contents(missing))
+        except (OSError, ValueError, zipfile.BadZipFile):  # unreadable here: the run finds the files itself, and says so
+            return task
+        self.kept |= missing
+        return localized
+
+    def close(self) -> None:
+        shutil.rmtree(self.cache.folder, ignore_errors=True)

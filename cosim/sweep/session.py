@@ -11,6 +11,7 @@ from pathlib import Path
 from ..scenario import Scenario
 from ..scenario import read as read_scenario
 from . import executors
+from .bundle import LocalFiles
 from .progress import Progress
 from .result import SweepError, SweepResult
 from .spec import Run, SweepSpec, load_spec
@@ -111,11 +112,13 @@ def sweep(spec: str | Path | dict | SweepSpec, executor="pool", *, workers: int 
             computed.append(row["run_id"])
             bar.update(row)
 
+        local_files = None  # this machine's executors: each FMU extracted once for the sweep (bundle.LocalFiles)
         try:
             if not todo or executor == "serial":
-                backend = executors.Serial()
+                backend, local_files = executors.Serial(), LocalFiles()
             elif executor == "pool":
                 backend, n = executors.pool(min(workers or os.cpu_count() or 1, len(todo)), mp_context)  # no idle ones
+                local_files = LocalFiles()
                 bar.log(f"process pool of {n} workers")
             elif executor == "dask":
                 try:
@@ -127,7 +130,7 @@ def sweep(spec: str | Path | dict | SweepSpec, executor="pool", *, workers: int 
                 backend, n = executors.dask(executor, workers)
             else:
                 backend = executors.wrap_executor(executor, workers)
-            for out in backend.map_unordered(tasks):
+            for out in backend.map_unordered(map(local_files.localized, tasks) if local_files else tasks):
                 record(out)
         except KeyboardInterrupt:
             interrupted = True
@@ -146,6 +149,8 @@ def sweep(spec: str | Path | dict | SweepSpec, executor="pool", *, workers: int 
             finally:
                 writer.close()
                 bar.close()
+                if local_files is not None:  # after the pool's close: the runs in flight use the files
+                    local_files.close()
                 rows = read_rows(folder)
                 atomic_write(folder / SUMMARY_CSV, summary_frame(rows, manifest).to_csv(index=False).encode())
         result = SweepResult(folder, computed=computed, total=total, interrupted=interrupted)

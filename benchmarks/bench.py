@@ -295,7 +295,19 @@ def sweep_throughput() -> dict:
         rates[label] = 60.0 * SWEEP_RUNS / elapsed
     one, two = rates["process pool, 1 worker"], rates["process pool, 2 workers"]
     return {"runs": SWEEP_RUNS, "runs_per_minute": rates, "scaling_2_workers": two / one,
-            "dask_vs_pool_slowdown_pct": 100.0 * (1.0 - rates["Dask LocalCluster, 2 workers"] / two)}
+            "dask_vs_pool_slowdown_pct": 100.0 * (1.0 - rates["Dask LocalCluster, 2 workers"] / two),
+            "dask_start_close_s": dask_start_close_s()}
+
+
+def dask_start_close_s() -> float:
+    """[s] what a sweep's LocalCluster of 2 workers costs to start and close, no run on it: the fixed part of
+    Dask's extra time."""
+    from cosim.sweep import executors
+
+    started = time.perf_counter()
+    backend, _ = executors.dask(None, 2)
+    backend.close(False)
+    return time.perf_counter() - started
 
 
 # ---- pinned workers: each measurement a fresh interpreter on one core -----------------------------

@@ -196,8 +196,13 @@ def why_missed(r: dict, rows: list[dict]) -> list[str]:
             if pool and dask:
                 extra = sws["runs"] * 60.0 * (1.0 / dask - 1.0 / pool)  # [s] over the whole sweep
                 text += (f". Dask took {extra:.1f} s longer for the {sws['runs']} runs ({1e3 * extra / sws['runs']:.0f} ms "
-                         f"a run, against {1e3 * 60.0 / pool:.0f} ms a run on the pool), what its LocalCluster's start and "
-                         "its scheduling per task add (the two are not timed apart here)")
+                         f"a run, against {1e3 * 60.0 / pool:.0f} ms a run on the pool)")
+                fixed = sws.get("dask_start_close_s")
+                if fixed is not None:
+                    rest = max(0.0, extra - fixed)
+                    text += (f": {fixed:.1f} s of it its LocalCluster's start and close (timed alone), the rest "
+                             f"{1e3 * rest / sws['runs']:.0f} ms a run of scheduling, task transfer and the workers' "
+                             "first imports; the fixed part weighs less the longer the sweep")
             out.append(text + ".")
     return out or ["- None: every target measured in this run is met."]
 

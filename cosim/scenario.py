@@ -153,17 +153,20 @@ def fmu_file(scenario: Scenario, spec) -> Path:
     return path
 
 
-def referenced_files(scenario: Scenario) -> dict[str, Path]:
+def referenced_files(scenario: Scenario, found_before: dict | None = None) -> dict[str, Path]:
     """Every file the document references, as written -> the file here: each component's FMU and a CSV
     reference profile (what a worker without this machine's files needs; see cosim.sweep.bundle). A
-    reference that names no file is left out: loading the structure reports it."""
-    found = {}
+    reference that names no file is left out: loading the structure reports it. `found_before`: FMU
+    references resolved before, reused and added to (a sweep's runs: a model's staleness checked once)."""
+    found, known = {}, found_before if found_before is not None else {}
     components = scenario.data.get("components")
     for table in components.values() if isinstance(components, dict) else ():
         spec = table.get("fmu") if isinstance(table, dict) else None
         if isinstance(spec, str):
             try:
-                found[spec] = fmu_file(scenario, spec)
+                if spec not in known:
+                    known[spec] = fmu_file(scenario, spec)
+                found[spec] = known[spec]
             except ValueError:
                 pass
     reference = scenario.data.get("reference")

@@ -31,6 +31,7 @@ class Shipment:
     def __init__(self):
         self.paths: dict[str, Path] = {}  # SHA-256 -> the file here
         self._digests: dict[tuple, str] = {}  # (path, size, mtime_ns) -> SHA-256: each file read once
+        self._fmus: dict[str, Path] = {}  # an FMU reference -> its file: a model's build checked once a sweep
 
     def digest(self, path: Path) -> str:
         stat = path.stat()
@@ -44,7 +45,7 @@ class Shipment:
         name another FMU) -> {"sha256", "name"}; the files are added to :attr:`paths`."""
         document = read(task["scenario"], task["overrides"])
         files = {}
-        for reference, path in referenced_files(document).items():
+        for reference, path in referenced_files(document, self._fmus).items():
             sha = self.digest(path)
             self.paths[sha] = path
             files[reference] = {"sha256": sha, "name": path.name}

@@ -233,9 +233,9 @@ class RunPage(PageKind):
         return (folder / METADATA_FILE).is_file() and any((folder / f).is_file() for f in FRAME_FILES.values())
 
     def title(self, folder: Path) -> str:
-        from .results import METADATA_FILE
+        from .results import read_metadata
 
-        return f"Run: {json.loads((folder / METADATA_FILE).read_text()).get('title') or folder.name}"
+        return f"Run: {read_metadata(folder).get('title') or folder.name}"
 
     def fill(self, page: Page, folder: Path) -> None:
         from .analysis import unit_of_metric

@@ -335,6 +335,7 @@ def command(args) -> int:
     import webbrowser
 
     from .html_report import PAGE_FILE, ReportError, SweepPage, page_kind_of, write_page
+    from .results import ResultFileError
     from .sweep import SweepError
 
     folder = Path(args.folder)
@@ -348,7 +349,7 @@ def command(args) -> int:
                 print(text)
             print(f"wrote {len(files) - 1} figures and {files[-1]}")
         path = write_page(folder, page_file)
-    except (ReportError, SweepError) as exc:
+    except (ReportError, SweepError, ResultFileError) as exc:
         print(f"cosim report: {exc}", file=sys.stderr)
         return 2
     except (OSError, json.JSONDecodeError) as exc:  # a folder's file unreadable or cut short

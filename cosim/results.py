@@ -5,6 +5,7 @@ written; nothing else in the output folder is touched."""
 from __future__ import annotations
 
 import hashlib
+import math
 import json
 import platform
 import sys
@@ -224,23 +225,65 @@ def _json_default(value):
         return str(value)
 
 
+class ResultFileError(ValueError):
+    """A run folder's file cut short, corrupted, or not of the shape cosim writes (said with the file)."""
+
+
+# metadata.json's entries that a reader relies on, and their JSON types
+METADATA_TYPES = {"title": str, "status": str, "metrics": dict, "units": dict, "analysis": dict, "warnings": list,
+                  "fired_events": list, "fmus": dict, "versions": dict}
+
+
+def read_metadata(folder: str | Path) -> dict:
+    """A run folder's metadata.json, checked to be what cosim writes (ResultFileError else)."""
+    return read_json_object(Path(folder) / METADATA_FILE, METADATA_TYPES)
+
+
+def read_json_object(path: Path, types: dict) -> dict:
+    """A JSON file cosim wrote (a run's metadata, a sweep's manifest): an object whose entries `types` names
+    have those JSON types where present; ResultFileError, naming the file and the entry, else."""
+    try:
+        content = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ResultFileError(f"{path}: not a JSON file as cosim writes it ({exc})") from None
+    if not isinstance(content, dict):
+        raise ResultFileError(f"{path}: expected a JSON object, got a {type(content).__name__}")
+    for key, kind in types.items():
+        if content.get(key) is not None and not isinstance(content[key], kind):
+            raise ResultFileError(f"{path}: '{key}' is of type {type(content[key]).__name__}, expected a "
+                                  f"{'JSON object' if kind is dict else 'list' if kind is list else 'string'}")
+    return content
+
+
 def read_frame(folder: str | Path) -> pd.DataFrame:
     """The result frame of a run folder, with its units in `.attrs`."""
     folder = Path(folder)
-    meta = json.loads((folder / METADATA_FILE).read_text())
-    if (folder / FRAME_FILES["parquet"]).is_file():
-        frame = pd.read_parquet(folder / FRAME_FILES["parquet"])
-    else:
-        frame = pd.read_csv(folder / FRAME_FILES["csv"], index_col="time")
-    frame.attrs["units"] = meta.get("units", {})
+    meta = read_metadata(folder)
+    path = folder / FRAME_FILES["parquet"]
+    if not path.is_file():
+        path = folder / FRAME_FILES["csv"]
+    try:
+        frame = pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path, index_col="time")
+    except OSError:
+        raise
+    except Exception as exc:  # cut short or not of this format: pyarrow's and pandas' errors have no common base
+        raise ResultFileError(f"{path}: cannot be read as {path.suffix[1:]} ({type(exc).__name__}: {exc})") from None
+    frame.attrs["units"] = meta.get("units") or {}
     return frame
 
 
 def read_run(folder: str | Path) -> Result:
     """A written run folder back as a Result (frame, metrics, status and the metadata)."""
     folder = Path(folder)
-    meta = json.loads((folder / METADATA_FILE).read_text())
-    return Result(frame=read_frame(folder), metrics=dict(meta.get("metrics", {})), status=meta.get("status", "ok"),
-                  error=meta.get("error"), wall_time=float(meta.get("wall_time_s", 0.0)),
-                  warnings=list(meta.get("warnings", [])), folder=folder, metadata=meta,
-                  fired_events=list(meta.get("fired_events", [])), end=meta.get("end"), kernel=meta.get("kernel", ""))
+    meta = read_metadata(folder)
+    return Result(frame=read_frame(folder), metrics=dict(meta.get("metrics") or {}), status=meta.get("status") or "ok",
+                  error=meta.get("error"), wall_time=_number(meta.get("wall_time_s")),
+                  warnings=list(meta.get("warnings") or []), folder=folder, metadata=meta,
+                  fired_events=list(meta.get("fired_events") or []), end=meta.get("end"), kernel=meta.get("kernel", ""))
+
+
+def _number(value) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan

@@ -331,6 +331,62 @@ def test_report_of_a_folder_that_is_none_says_what_it_expected(tmp_path):
     assert not list(tmp_path.iterdir())  # nothing written
 
 
+@pytest.mark.parametrize("damage, expected", [
+    ("cut", "result.parquet: cannot be read as parquet"),
+    ("status", "metadata.json: 'status' is of type int, expected a string"),
+    ("analysis", "metadata.json: 'analysis' is of type str, expected a JSON object"),
+    ("list", "metadata.json: expected a JSON object, got a list"),
+    ("not json", "metadata.json: not a JSON file as cosim writes it"),
+])
+def test_a_damaged_run_folder_is_named_with_its_file(folders, tmp_path, damage, expected):
+    """A run folder cut short or edited by hand: exit 2 and the file, no traceback, nothing written."""
+    import shutil
+
+    folder = tmp_path / "run"
+    shutil.copytree(folders["run"], folder, ignore=shutil.ignore_patterns("report.html"))
+    meta = json.loads((folder / "metadata.json").read_text())
+    if damage == "cut":
+        (folder / "result.parquet").write_bytes((folder / "result.parquet").read_bytes()[:500])
+    elif damage == "not json":
+        (folder / "metadata.json").write_text('{"status": "ok", ')
+    else:
+        edited = [] if damage == "list" else {**meta, damage: 3 if damage == "status" else "wire_stripper"}
+        (folder / "metadata.json").write_text(json.dumps(edited))
+    proc = cosim_command("report", str(folder))
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert expected in proc.stderr
+    assert not (folder / "report.html").exists()
+
+
+@pytest.mark.parametrize("edit, expected", [
+    (lambda manifest: {**manifest, "parameters": "checker.value"}, "'parameters' is of type str, expected a list"),
+    (lambda manifest: [manifest], "expected a JSON object, got a list"),
+])
+def test_a_damaged_sweep_folder_is_named_with_its_file(folders, tmp_path, edit, expected):
+    import shutil
+
+    folder = tmp_path / "sweep"
+    shutil.copytree(folders["sweep"], folder, ignore=shutil.ignore_patterns("report.html", "report"))
+    manifest = folder / "sweep.json"
+    manifest.write_text(json.dumps(edit(json.loads(manifest.read_text()))))
+    spec = tmp_path / "spec.toml"  # the sweep again, resumed into the damaged folder
+    spec.write_text(textwrap.dedent(f"""\
+        scenario = "{folders['base'] / 'refusing.toml'}"
+        [design]
+        kind = "list"
+        [parameters]
+        "checker.value" = {{ values = [0.0, 0.0, -1.0] }}
+        "cable.insulation_thickness" = {{ values = [3.0e-3, 3.2e-3, 3.1e-3] }}
+        [overrides]
+        "simulation.stop" = 0.7
+        """))
+    for command in (["report", str(folder)], ["sweep", str(spec), "-o", str(folder), "--resume", "--executor", "serial"]):
+        proc = cosim_command(*command, env={**os.environ, "PYTHONPATH": str(folders["base"])})
+        assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+        assert f"{manifest}: {expected}" in proc.stderr
+    assert not (folder / "report.html").exists()
+
+
 def test_open_hands_the_written_page_to_the_web_browser(folders, tmp_path):
     """--open goes through Python's webbrowser, which runs $BROWSER: here a script that notes its URL."""
     opened_file = tmp_path / "opened.txt"

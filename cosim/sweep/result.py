@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import pandas as pd
 
+from ..results import read_json_object
 from .store import FIXED_COLUMNS, MANIFEST_FILE, TAIL_COLUMNS, frame_file, read_rows, summary_frame
 
 
 class SweepError(RuntimeError):
     """The sweep cannot go on as asked (e.g. its folder holds another sweep)."""
+
+
+# sweep.json's entries a reader relies on, and their JSON types
+MANIFEST_TYPES = {"title": str, "parameters": list, "links": dict, "overrides": dict, "variants": dict, "units": dict,
+                  "variable_units": dict, "analysis": dict, "scenario_text": str, "package_versions": dict}
 
 
 class SweepResult:
@@ -24,7 +29,7 @@ class SweepResult:
         manifest = self.folder / MANIFEST_FILE
         if not manifest.is_file():
             raise SweepError(f"{self.folder} is not a sweep folder (no {MANIFEST_FILE})")
-        self.manifest = json.loads(manifest.read_text())
+        self.manifest = read_json_object(manifest, MANIFEST_TYPES)
         self.computed = list(computed or [])  # run ids computed by the session that returned this
         self.total = total if total is not None else self.manifest.get("runs")
         self.interrupted = interrupted

@@ -13,7 +13,8 @@ from ..scenario import read as read_scenario
 from . import executors
 from .bundle import LocalFiles
 from .progress import Progress
-from .result import SweepError, SweepResult
+from ..results import ResultFileError, read_json_object
+from .result import MANIFEST_TYPES, SweepError, SweepResult
 from .spec import Run, SweepSpec, load_spec
 from .store import (MANIFEST_FILE, RUN_IDS, RUNS_DIR, SUMMARY_CSV, SUMMARY_FILE, FolderLock, SummaryWriter,
                     atomic_write, frame_file, json_default, read_rows, summary_frame)
@@ -72,7 +73,10 @@ def sweep(spec: str | Path | dict | SweepSpec, executor="pool", *, workers: int 
         document = read_scenario(spec.scenario)  # one document for every run (a worker may not see the file)
         manifest = make_manifest(spec, total, document.text)
         if rows and manifest_path.is_file():
-            old = json.loads(manifest_path.read_text())
+            try:
+                old = read_json_object(manifest_path, MANIFEST_TYPES)
+            except ResultFileError as exc:  # cut short or edited: its runs cannot be matched
+                raise SweepError(f"{exc}; use another folder or --overwrite") from None
             if old.get("run_ids") != RUN_IDS:
                 raise SweepError(f"{folder} holds a sweep written by an earlier cosim, whose run ids do not cover the "
                                  "scenario's content and overrides: its runs cannot be matched; use another folder "

@@ -196,12 +196,16 @@ def read_fmu(path: str | Path) -> ModelDescription:
 
 def _declared_version(path: Path) -> str | None:
     """The fmiVersion attribute of the FMU's modelDescription.xml, or None when it cannot be read."""
+    import contextlib
     import zipfile
     from xml.etree import ElementTree
 
     try:
-        with (open(path / "modelDescription.xml", "rb") if path.is_dir() else  # an extracted FMU
-              zipfile.ZipFile(path).open("modelDescription.xml")) as handle:
+        with contextlib.ExitStack() as stack:
+            if path.is_dir():  # an extracted FMU
+                handle = stack.enter_context(open(path / "modelDescription.xml", "rb"))
+            else:
+                handle = stack.enter_context(stack.enter_context(zipfile.ZipFile(path)).open("modelDescription.xml"))
             for _, element in ElementTree.iterparse(handle, events=("start",)):
                 return element.get("fmiVersion")  # the root element's
     except (OSError, KeyError, zipfile.BadZipFile, ElementTree.ParseError):

@@ -239,15 +239,19 @@ def read_metadata(folder: str | Path) -> dict:
     return read_json_object(Path(folder) / METADATA_FILE, METADATA_TYPES)
 
 
-def read_json_object(path: Path, types: dict) -> dict:
-    """A JSON file cosim wrote (a run's metadata, a sweep's manifest): an object whose entries `types` names
-    have those JSON types where present; ResultFileError, naming the file and the entry, else."""
+def read_json_object(path: Path, types: dict, required: tuple[str, ...] = ()) -> dict:
+    """A JSON file cosim wrote (a run's metadata, a sweep's manifest): an object with the `required`
+    entries, whose entries `types` names have those JSON types where present; ResultFileError, naming the
+    file and the entry, else."""
     try:
         content = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ResultFileError(f"{path}: not a JSON file as cosim writes it ({exc})") from None
     if not isinstance(content, dict):
         raise ResultFileError(f"{path}: expected a JSON object, got a {type(content).__name__}")
+    missing = [key for key in required if key not in content]
+    if missing:
+        raise ResultFileError(f"{path}: no '{missing[0]}' entry (not written by cosim, or edited)")
     for key, kind in types.items():
         if content.get(key) is not None and not isinstance(content[key], kind):
             raise ResultFileError(f"{path}: '{key}' is of type {type(content[key]).__name__}, expected a "

@@ -97,3 +97,19 @@ def is_alive(pid: int) -> bool:
     except OverflowError:  # beyond pid_t: no process has it
         return False
     return True
+
+
+def publish_folder(target: Path, fill) -> None:
+    """Make the folder `target` appear whole, or not at all: `fill(staging)` writes it in a staging folder
+    beside it, which is then renamed into place. When another process was first, its folder (whole too)
+    stays. The caller removes an incomplete `target` of older code first."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{target.name[:16]}-", dir=target.parent))
+    try:
+        fill(staging)
+        try:
+            os.replace(staging, target)
+        except OSError:  # another process was first
+            pass
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)

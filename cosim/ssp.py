@@ -20,11 +20,11 @@ import os
 import posixpath
 import re
 import shutil
-import tempfile
 import zipfile
 from pathlib import Path
 
 from .checks import Checker, ScenarioError, nearest
+from .scratch import publish_folder
 from .units import BASE_UNIT_FIELDS
 
 NS = {
@@ -499,22 +499,17 @@ class _Reader:
         wanted = sorted(set(self.sources.values()))
         if all((folder / name).is_file() for name in wanted):
             return folder
-        folder.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}-", dir=folder.parent))
-        try:
+
+        def fill(staging: Path) -> None:
             with zipfile.ZipFile(self.path) as archive:
                 for name in wanted:
                     (staging / name).parent.mkdir(parents=True, exist_ok=True)
                     with archive.open(name) as src, open(staging / name, "wb") as dst:
                         shutil.copyfileobj(src, dst)
-            if folder.exists():  # an incomplete folder of an older cosim or a crash: replaced
-                shutil.rmtree(folder, ignore_errors=True)
-            try:
-                os.replace(staging, folder)
-            except OSError:  # another reader was first: its folder is complete
-                pass
-        finally:
-            shutil.rmtree(staging, ignore_errors=True)
+
+        if folder.exists():  # an incomplete folder of an older cosim or a crash: replaced
+            shutil.rmtree(folder, ignore_errors=True)
+        publish_folder(folder, fill)
         return folder
 
 

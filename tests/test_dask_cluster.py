@@ -69,10 +69,13 @@ class Cluster:
         subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(site), str(ROOT)],
                        check=True, capture_output=True, timeout=300, cwd=self.stage)
         scheduler_file = self.stage / "scheduler.json"
+        # a run lost with its worker is KilledWorker at once (Dask's default reschedules it up to 3 times):
+        # cosim's own resubmission is what the kill test then checks
         self.scheduler = subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", "0",
                                            "--no-dashboard", "--scheduler-file", str(scheduler_file)],
                                           cwd=self.stage, stdout=subprocess.DEVNULL,
-                                          stderr=open(self.stage / "scheduler.log", "wb"))
+                                          stderr=open(self.stage / "scheduler.log", "wb"),
+                                          env={**os.environ, "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "0"})
         deadline = time.monotonic() + 60
         while not scheduler_file.is_file() and time.monotonic() < deadline:
             assert self.scheduler.poll() is None, (self.stage / "scheduler.log").read_text()
@@ -201,10 +204,50 @@ def test_a_worker_keeps_files_by_hash_and_refuses_wrong_bytes_or_another_version
         cache.local(hashlib.sha256(b"other").hexdigest(), "profile.csv", b"tampered")
     with pytest.raises(FileNotFoundError, match="not in this worker's cache"):
         cache.local(hashlib.sha256(b"other").hexdigest(), "profile.csv", None)
+    import io
+    import zipfile
+
+    for entry in ("../outside.txt", "/outside.txt"):  # entries that would land outside the cache: never there
+        evil = io.BytesIO()
+        with zipfile.ZipFile(evil, "w") as archive:
+            archive.writestr("modelDescription.xml", "<fmiModelDescription/>")
+            archive.writestr(entry, "escaped")
+        evil = evil.getvalue()
+        try:
+            cache.local(hashlib.sha256(evil).hexdigest(), "Evil.fmu", evil)
+        except Exception as exc:  # fmpy's extraction refuses an absolute entry
+            assert entry.startswith("/") and "Illegal path" in str(exc)
+        assert not (tmp_path / "outside.txt").exists() and not Path("/outside.txt").exists()
+    csv = b"time,force\n0,1\n"  # the same bytes under two names: each name kept
+    first = cache.local(hashlib.sha256(csv).hexdigest(), "force.csv", csv)
+    second = cache.local(hashlib.sha256(csv).hexdigest(), "ramp.csv", csv)
+    assert first.read_bytes() == second.read_bytes() == csv and first.parent == second.parent
     task = {"run_id": "r", "index": 0, "point": 0, "replicate": 0, "seed": 1, "parameters": {}, "files": {},
             "cosim_version": "0.0.0-other", "scenario": None, "overrides": {}}
     row = execute_shipped(task, {})["row"]
     assert row["status"] == "error" and f"cosim {cosim.__version__}, the client 0.0.0-other" in row["error"]
+    row = execute_shipped({**task, "cosim_version": cosim.__version__, "cosim_code": "0" * 64}, {})["row"]
+    assert row["status"] == "error" and "their installed files differ" in row["error"]
+
+
+def test_a_scheduler_without_workers_is_a_message_not_a_wait_for_good(tmp_path):
+    scheduler_file = tmp_path / "scheduler.json"
+    scheduler = subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                                  "--scheduler-file", str(scheduler_file)], stdout=subprocess.DEVNULL,
+                                 stderr=subprocess.DEVNULL, cwd=tmp_path)
+    try:
+        deadline = time.monotonic() + 60
+        while not scheduler_file.is_file() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        address = json.loads(scheduler_file.read_text())["address"]
+        spec = client_files(tmp_path)
+        done = subprocess.run([sys.executable, "-m", "cosim.sweep", str(spec), "--dask", address, "-o",
+                               str(tmp_path / "out"), "-q"], capture_output=True, text=True, timeout=120,
+                              env={**os.environ, "COSIM_DASK_WORKER_WAIT_S": "2"})
+    finally:
+        _stop([scheduler])
+    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
+    assert f"no Dask worker joined the scheduler at {address} within 2 s" in done.stderr
 
 
 def test_the_workers_see_neither_the_checkout_nor_the_client_files(client, tmp_path):
@@ -236,10 +279,20 @@ def test_a_sweep_on_hidden_workers_equals_the_serial_sweep(cluster, tmp_path):
     expected = sorted(hashlib.sha256(p.read_bytes()).hexdigest() for p in
                       [ROOT / "fmus" / "ServoMotor.fmu", ROOT / "fmus" / "GearTrain.fmu",
                        tmp_path / "fmus" / "Cable.fmu", tmp_path / "force.csv"])
-    for k in range(2):
-        [cache] = list((cluster.stage / f"worker-{k}" / "dask").rglob("cosim-files"))
+    caches = [cache for k in range(len(cluster.workers)) if cluster.workers[k].poll() is None
+              for cache in (cluster.stage / f"worker-{k}" / "dask").rglob("cosim-files")]
+    assert len(caches) == 2
+    kept = {}
+    for cache in caches:
         assert sorted(p.name for p in cache.iterdir()) == expected
-        assert (cache / expected[0]).is_dir() and len(list(cache.glob("*/modelDescription.xml"))) == 3
+        assert len(list(cache.glob("*/modelDescription.xml"))) == 3
+        kept.update({path: path.stat().st_ino for path in cache.rglob("*")})
+    # a second sweep on the same workers neither receives nor extracts them again
+    again = subprocess.run([sys.executable, "-m", "cosim.sweep", str(tmp_path / "spec.toml"), "--dask", cluster.address,
+                            "-o", str(tmp_path / "again"), "-q"], capture_output=True, text=True,
+                           timeout=SWEEP_TIMEOUT_S, cwd=tmp_path)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert {path: path.stat().st_ino for cache in caches for path in cache.rglob("*")} == kept
 
 
 def test_an_ssp_archive_sweep_on_hidden_workers_equals_the_serial_sweep(cluster, client, test_fmus, tmp_path):
@@ -266,8 +319,7 @@ def test_an_ssp_archive_sweep_on_hidden_workers_equals_the_serial_sweep(cluster,
     assert serial.summary["mass.x:max"].nunique() == 3  # the swept values reached the FMUs
 
 
-def test_killing_a_worker_mid_sweep_loses_no_run(client, tmp_path):
-    """Last in this module: the cluster goes on with one worker."""
+def test_killing_a_worker_mid_sweep_loses_no_run(cluster, client, tmp_path):
     spec = sweep_module.load_spec(client_files(tmp_path))
     serial = cosim.sweep(spec, "serial", folder=tmp_path / "serial", progress=False)
     pids = client.run(os.getpid)
@@ -280,8 +332,13 @@ def test_killing_a_worker_mid_sweep_loses_no_run(client, tmp_path):
             killed.update(address=address, pid=pids[address], in_flight=len(busy[address]))
             os.kill(pids[address], signal.SIGKILL)
 
-    on_cluster = cosim.sweep(spec, "dask", address=client, folder=tmp_path / "dask", progress=kill_a_busy_worker)
-    assert killed["in_flight"] >= 1  # a run was lost with the worker ...
+    try:
+        on_cluster = cosim.sweep(spec, "dask", address=client, folder=tmp_path / "dask", progress=kill_a_busy_worker)
+    finally:
+        if killed:  # the cluster gets its second worker back, for the tests after this one
+            cluster.add_worker()
+            client.wait_for_workers(2, timeout=90)
+    assert killed["in_flight"] >= 1  # a run was lost with the worker (KilledWorker: see Cluster.start) ...
     same_runs(on_cluster, serial)  # ... and done elsewhere: every run once, as the serial sweep has it
     workers = on_cluster.summary.worker.str.rsplit(":", n=1).str[1].astype(int)
     assert set(workers) <= set(pids.values())

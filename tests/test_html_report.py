@@ -331,6 +331,28 @@ def test_report_of_a_folder_that_is_none_says_what_it_expected(tmp_path):
     assert not list(tmp_path.iterdir())  # nothing written
 
 
+def test_text_from_the_folder_is_shown_as_text_never_run(folders, browser, tmp_path):
+    """A title, a metric's name, an error and the scenario text with markup in them (a scenario is anyone's
+    file): shown literally, no script of theirs runs."""
+    import shutil
+
+    folder = tmp_path / "hostile"
+    shutil.copytree(folders["run"], folder, ignore=shutil.ignore_patterns("report.html"))
+    attack = '</script><script>window.hacked = 1</script><img src=x onerror="window.hacked = 2">&amp;'
+    meta = json.loads((folder / "metadata.json").read_text())
+    meta.update(title=f"feed {attack}", status="failed", error=f"boom {attack}",
+                scenario_text=meta["scenario_text"] + f"\n# {attack}\n",
+                metrics={**meta["metrics"], f"peak{attack}_N": 1.0})
+    (folder / "metadata.json").write_text(json.dumps(meta))
+    path = report(folder)
+    with opened(browser, path, "hostile") as (page, problems):
+        assert page.evaluate("window.hacked") is None and page.locator("img").count() == 0
+        assert attack in page.locator("h1").inner_text()
+        assert attack in page.locator("pre.error").inner_text() and attack in page.locator("pre.scenario").inner_text()
+        assert f"peak{attack}_N" in page.locator("body").inner_text()
+        assert problems == {"console": [], "pageerror": [], "requests": []}
+
+
 @pytest.mark.parametrize("damage, expected", [
     ("cut", "result.parquet: cannot be read as parquet"),
     ("status", "metadata.json: 'status' is of type int, expected a string"),
@@ -361,6 +383,7 @@ def test_a_damaged_run_folder_is_named_with_its_file(folders, tmp_path, damage, 
 @pytest.mark.parametrize("edit, expected", [
     (lambda manifest: {**manifest, "parameters": "checker.value"}, "'parameters' is of type str, expected a list"),
     (lambda manifest: [manifest], "expected a JSON object, got a list"),
+    (lambda manifest: {}, "no 'parameters' entry"),
 ])
 def test_a_damaged_sweep_folder_is_named_with_its_file(folders, tmp_path, edit, expected):
     import shutil

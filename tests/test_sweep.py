@@ -153,11 +153,19 @@ def test_a_sweep_on_this_machine_extracts_each_fmu_once_and_runs_it_in_place(tmp
 # ---- executors --------------------------------------------------------------------------------------
 
 
-def test_executors_give_identical_runs(tmp_path):
+def test_executors_give_identical_runs(tmp_path, monkeypatch):
+    from cosim.sweep.bundle import LocalFiles
+
+    localized = []  # this machine's executors hand the runs FMUs extracted once a sweep (Dask ships them)
+    original = LocalFiles.localized
+    monkeypatch.setattr(LocalFiles, "localized", lambda self, task: localized.append(original(self, task)) or
+                        localized[-1])
     spec = sweep_module.load_spec(write_spec(tmp_path, GRID))
     results = {}
     for executor in ("serial", "pool", "dask"):
         results[executor] = cosim.sweep(spec, executor, workers=2, folder=tmp_path / executor, progress=False)
+    assert len(localized) == 8 and all(set(task["scenario"].files) == {"ServoMotor", "GearTrain", "CablePlant"}
+                                       for task in localized)
     reference = results["serial"].summary
     assert len(reference) == 4 and (reference.status == "ok").all()
     frames = {run_id: results["serial"].frame(run_id) for run_id in reference.run_id}

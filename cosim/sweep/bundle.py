@@ -14,15 +14,33 @@ import dataclasses
 import hashlib
 import os
 import shutil
-import tempfile
-import zipfile
 from pathlib import Path
 
 from ..scenario import read, referenced_files
+from ..scratch import publish_folder
+
+
+CODE_SUFFIXES = (".py", ".toml", ".c", ".txt")  # cosim's modules and package data (pyproject.toml)
+_code_hash: str | None = None
 
 
 def sha256_of(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
+
+
+def installed_code() -> str:
+    """SHA-256 of this process's cosim: its modules and package data, the applications' too (the tuned
+    gains the controllers read). A worker whose cosim is not the client's would run other code or data
+    under the same version number; its tasks are refused (worker.execute_shipped)."""
+    global _code_hash
+    if _code_hash is None:
+        package = Path(__file__).resolve().parent.parent
+        digest = hashlib.sha256()
+        for path in sorted(package.rglob("*")):
+            if path.suffix in CODE_SUFFIXES and "__pycache__" not in path.parts and path.is_file():
+                digest.update(path.relative_to(package).as_posix().encode() + b"\0" + path.read_bytes())
+        _code_hash = digest.hexdigest()
+    return _code_hash
 
 
 class Shipment:
@@ -51,7 +69,7 @@ class Shipment:
             files[reference] = {"sha256": sha, "name": path.name}
         from .. import __version__
 
-        return {**task, "files": files, "cosim_version": __version__}
+        return {**task, "files": files, "cosim_version": __version__, "cosim_code": installed_code()}
 
     def contents(self, shas) -> dict[str, bytes]:
         return {sha: self.paths[sha].read_bytes() for sha in shas}
@@ -70,32 +88,31 @@ class FileCache:
         """The local path of the file of hash `sha` (an FMU: its extracted folder); `data` its bytes, when
         not kept here yet (checked against the hash)."""
         target = self.folder / sha
-        path = target if name.endswith(".fmu") else target / name
-        if path.exists():
+        fmu = name.endswith(".fmu")
+        path = target if fmu else target / name
+        if (target / "modelDescription.xml").is_file() if fmu else path.is_file():
             return path
         if data is None:
             raise FileNotFoundError(f"{name} (sha256 {sha}) is not in this worker's cache and was not sent")
         if sha256_of(data) != sha:
             raise ValueError(f"{name}: the bytes received do not have the sha256 {sha} the task names")
-        self.folder.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{sha[:16]}-", dir=self.folder))
-        try:
-            if name.endswith(".fmu"):
+        if fmu:
+            from fmpy import extract  # refuses entries outside the folder, as cosim run's extraction does
+
+            def fill(staging: Path) -> None:
                 archive = staging.with_suffix(".fmu")
                 archive.write_bytes(data)
                 try:
-                    with zipfile.ZipFile(archive) as fmu:
-                        fmu.extractall(staging)
+                    extract(str(archive), str(staging))
                 finally:
                     archive.unlink(missing_ok=True)
-            else:
-                (staging / name).write_bytes(data)
-            try:
-                os.replace(staging, target)
-            except OSError:  # another process of this machine was first: its folder is whole
-                pass
-        finally:
-            shutil.rmtree(staging, ignore_errors=True)
+
+            publish_folder(target, fill)
+        else:  # one file; the same bytes may be kept under other names beside it
+            target.mkdir(parents=True, exist_ok=True)
+            partial = target / f".{name}.{os.getpid()}.tmp"
+            partial.write_bytes(data)
+            os.replace(partial, path)
         return path
 
     def localized(self, task: dict, blobs: dict[str, bytes]) -> dict:
@@ -123,7 +140,7 @@ class LocalFiles:
             portable = self.shipment.portable(task)
             missing = {ref["sha256"] for ref in portable["files"].values()} - self.kept
             localized = self.cache.localized(portable, self.shipment.contents(missing))
-        except (OSError, ValueError, zipfile.BadZipFile):  # unreadable here: the run finds the files itself, and says so
+        except Exception:  # unreadable, an archive fmpy refuses to extract: the run meets it itself, and says so
             return task
         self.kept |= missing
         return localized

@@ -8,7 +8,10 @@ from __future__ import annotations
 import os
 import signal
 
+from .result import SweepError
 from .worker import execute, execute_shipped, free_worker_cache, init_worker, task_error
+
+WORKER_WAIT_S = float(os.environ.get("COSIM_DASK_WORKER_WAIT_S", "300"))  # [s] a cluster's first worker may take
 
 class Serial:
     """In this process, one run after the other; its FMU instances are its own and freed (their
@@ -34,9 +37,10 @@ class Futures:
     """A bounded window of submitted runs on a concurrent.futures executor or a Dask client;
     yields results as they complete. A run whose future raised one of `broken` (its worker died) is
     submitted again — on a process pool with every run in flight, once `restart` replaced the broken
-    pool — and recorded as an error when that happened to it twice."""
+    pool — and recorded as an error when that happened to it twice. `window`: the runs kept in flight, or a
+    function giving it (a cluster whose workers come and go)."""
 
-    def __init__(self, submit, wait, window: int, on_close, restart=None, broken=()):
+    def __init__(self, submit, wait, window, on_close, restart=None, broken=()):
         self.submit, self.wait, self.window, self.on_close = submit, wait, window, on_close
         self.restart, self.broken = restart, broken
         self.pending = {}
@@ -45,14 +49,20 @@ class Futures:
         tasks = iter(tasks)
         exhausted = False
         while True:
-            while not exhausted and len(self.pending) < self.window:
+            window = self.window() if callable(self.window) else self.window
+            while not exhausted and len(self.pending) < window:
                 task = next(tasks, None)
                 if task is None:
                     exhausted = True
                     break
-                self.pending[self.submit(task)] = task
+                try:
+                    self.pending[self.submit(task)] = task
+                except (OSError, ValueError, RuntimeError) as exc:  # its files unreadable here, a cluster that broke
+                    yield task_error(task, f"{type(exc).__name__}: {exc} (the run could not be submitted)")
             if not self.pending:
-                return
+                if exhausted:
+                    return
+                continue
             for future in self.wait(list(self.pending)):
                 task = self.pending.pop(future)
                 try:
@@ -160,7 +170,25 @@ def dask(address, workers: int | None):
         client, own = Client(cluster), True
     else:
         client, own = Client(address), True
+    if cluster is None:  # a batch system's workers start when their jobs do: the sweep waits for the first
+        try:
+            client.wait_for_workers(1, timeout=WORKER_WAIT_S)
+        except TimeoutError:  # distributed's WorkerStartTimeoutError
+            where = client.scheduler.address if client.scheduler is not None else address
+            if own:
+                client.close()
+            raise SweepError(f"no Dask worker joined the scheduler at {where} within "
+                             f"{WORKER_WAIT_S:g} s: start workers (dask worker ADDRESS) or scale the cluster") from None
     n = workers or max(1, sum(client.nthreads().values()))
+
+    def window() -> int:  # twice the threads there now: workers that join later get runs too
+        nonlocal n
+        if not workers:
+            try:
+                n = max(1, sum(client.nthreads().values()))
+            except (OSError, TimeoutError):  # the scheduler unreachable for a moment: the last count
+                pass
+        return 2 * n
     shipment, scattered = Shipment(), {}  # SHA-256 -> the future of that file's bytes on the cluster
 
     def files_of(task: dict) -> dict:
@@ -194,4 +222,4 @@ def dask(address, workers: int | None):
     def wait_any(futures):
         return wait(futures, return_when="FIRST_COMPLETED").done
 
-    return Futures(submit, wait_any, 2 * n, close, broken=(KilledWorker, FutureCancelledError)), n
+    return Futures(submit, wait_any, window, close, broken=(KilledWorker, FutureCancelledError)), n

@@ -17,6 +17,7 @@ class SweepError(RuntimeError):
 # sweep.json's entries a reader relies on, and their JSON types
 MANIFEST_TYPES = {"title": str, "parameters": list, "links": dict, "overrides": dict, "variants": dict, "units": dict,
                   "variable_units": dict, "analysis": dict, "scenario_text": str, "package_versions": dict}
+MANIFEST_REQUIRED = ("parameters",)
 
 
 class SweepResult:
@@ -29,7 +30,7 @@ class SweepResult:
         manifest = self.folder / MANIFEST_FILE
         if not manifest.is_file():
             raise SweepError(f"{self.folder} is not a sweep folder (no {MANIFEST_FILE})")
-        self.manifest = read_json_object(manifest, MANIFEST_TYPES)
+        self.manifest = read_json_object(manifest, MANIFEST_TYPES, MANIFEST_REQUIRED)
         self.computed = list(computed or [])  # run ids computed by the session that returned this
         self.total = total if total is not None else self.manifest.get("runs")
         self.interrupted = interrupted

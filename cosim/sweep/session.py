@@ -14,7 +14,7 @@ from . import executors
 from .bundle import LocalFiles
 from .progress import Progress
 from ..results import ResultFileError, read_json_object
-from .result import MANIFEST_TYPES, SweepError, SweepResult
+from .result import MANIFEST_REQUIRED, MANIFEST_TYPES, SweepError, SweepResult
 from .spec import Run, SweepSpec, load_spec
 from .store import (MANIFEST_FILE, RUN_IDS, RUNS_DIR, SUMMARY_CSV, SUMMARY_FILE, FolderLock, SummaryWriter,
                     atomic_write, frame_file, json_default, read_rows, summary_frame)
@@ -74,7 +74,7 @@ def sweep(spec: str | Path | dict | SweepSpec, executor="pool", *, workers: int 
         manifest = make_manifest(spec, total, document.text)
         if rows and manifest_path.is_file():
             try:
-                old = read_json_object(manifest_path, MANIFEST_TYPES)
+                old = read_json_object(manifest_path, MANIFEST_TYPES, MANIFEST_REQUIRED)
             except ResultFileError as exc:  # cut short or edited: its runs cannot be matched
                 raise SweepError(f"{exc}; use another folder or --overwrite") from None
             if old.get("run_ids") != RUN_IDS:

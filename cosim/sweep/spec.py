@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..checks import Checker, ScenarioError, flatten, flatten_overrides, join, nearest, read_toml
+from ..scenario import referenced_files
 
 SPEC_KEYS = {"title", "description", "scenario", "design", "parameters", "links", "overrides", "variants", "output"}
 DESIGN_KEYS = {"kind", "replicates", "seed", "draw_seed", "n", "seed_parameter"}
@@ -159,10 +160,7 @@ def content_hash(structures) -> str:
         scenario = structure.scenario
         texts.add(scenario.text)
         fmus.update(Path(c.model.path) for c in structure.components.values() if c.kind == "fmu")
-        reference = scenario.data.get("reference")
-        if isinstance(reference, dict) and reference.get("kind") == "csv" and isinstance(reference.get("file"), str):
-            csv = Path(reference["file"])
-            files.add(csv if csv.is_absolute() else scenario.base_dir / csv)
+        files.update(path for path in referenced_files(scenario).values() if path.suffix != ".fmu")  # a CSV profile
     for text in sorted(texts):
         digest.update(hashlib.sha256(text.encode()).digest())
     for path in sorted(fmus):

@@ -90,7 +90,7 @@ def execute(task: dict, cache=None) -> dict:
     if status != "ok" and outcome and outcome in row:
         row[outcome] = 0.0
     row.update(status=status, error=error, wall_time_s=time.perf_counter() - started,
-               worker=f"{socket.gethostname()}:{os.getpid()}")
+               worker=_worker_name())
     return {"row": row, "frame": payload}
 
 
@@ -99,33 +99,48 @@ def execute_shipped(task: dict, blobs: dict[str, bytes]) -> dict:
     content (`blobs`: SHA-256 -> bytes, sent to this worker once) into this worker's cache, an FMU extracted
     once (:mod:`cosim.sweep.bundle`); then as :func:`execute`."""
     from .. import __version__
-    from .bundle import FileCache
+    from .bundle import FileCache, installed_code
 
     if task.get("cosim_version") not in (None, __version__):  # another cosim may read the scenario otherwise
         return _refused(task, f"this worker has cosim {__version__}, the client {task['cosim_version']}: install the "
                         "same version on the workers")
+    if task.get("cosim_code") not in (None, installed_code()):  # the same version, other files
+        return _refused(task, f"this worker's cosim {__version__} is not the client's: their installed files differ (a "
+                        "changed module, other tuned gains); install the client's cosim on the workers")
     try:
         task = FileCache(shipped_files_folder()).localized(task, blobs)
     except Exception as exc:  # a full disk, a corrupted transfer: this run's error
-        return _refused(task, f"the scenario's files could not be kept on this worker: {type(exc).__name__}: {exc}")
+        return task_error(task, f"the scenario's files could not be kept on this worker: {type(exc).__name__}: {exc}",
+                          _worker_name())
     return execute(task)
+
+
+_own_files_folder: Path | None = None  # outside a Dask worker: this process's scratch folder
 
 
 def shipped_files_folder() -> Path:
     """This worker's cache of files by content: in a Dask worker's own local directory (removed with the
-    worker), else under the temporary directory."""
+    worker), else in a scratch folder of this process (removed by a later process once this one ended)."""
+    global _own_files_folder
     try:
         from distributed import get_worker
 
         return Path(get_worker().local_directory) / "cosim-files"
     except (ImportError, ValueError):  # not inside a Dask worker
-        import tempfile
+        if _own_files_folder is None:
+            from ..scratch import new_dir
 
-        return Path(tempfile.gettempdir()) / f"cosim-files-{os.getuid()}"
+            _own_files_folder = new_dir("files")
+        return _own_files_folder
+
+
+def _worker_name() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
 
 
 def _refused(task: dict, error: str) -> dict:
-    return task_error(task, error, f"{socket.gethostname()}:{os.getpid()}")
+    """A task this worker does not run: its cosim is not the client's."""
+    return task_error(task, error, _worker_name())
 
 
 def task_error(task: dict, error: str, worker: str = "") -> dict:

@@ -29,9 +29,9 @@ def sha256_of(data: bytes) -> str:
 
 
 def installed_code() -> str:
-    """SHA-256 of this process's cosim: its modules and package data, the applications' too (the tuned
-    gains the controllers read). A worker whose cosim is not the client's would run other code or data
-    under the same version number; its tasks are refused (worker.execute_shipped)."""
+    """SHA-256 of this process's cosim: its modules and package data, the applications' too (their data
+    files). A worker whose cosim is not the client's would run other code or data under the same version
+    number; its tasks are refused (worker.execute_shipped)."""
     global _code_hash
     if _code_hash is None:
         package = Path(__file__).resolve().parent.parent

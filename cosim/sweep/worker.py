@@ -106,7 +106,7 @@ def execute_shipped(task: dict, blobs: dict[str, bytes]) -> dict:
                         "same version on the workers")
     if task.get("cosim_code") not in (None, installed_code()):  # the same version, other files
         return _refused(task, f"this worker's cosim {__version__} is not the client's: their installed files differ (a "
-                        "changed module, other tuned gains); install the client's cosim on the workers")
+                        "changed module, an application's other data); install the client's cosim on the workers")
     try:
         task = FileCache(shipped_files_folder()).localized(task, blobs)
     except Exception as exc:  # a full disk, a corrupted transfer: this run's error

@@ -277,7 +277,8 @@ def to_plotly(chart: Chart, max_points: int = MAX_BROWSER_POINTS):
                           row=row, col=column)
         log = {True: "log", False: "linear"}
         fig.update_xaxes(title_text=panel.xlabel, type=log[panel.xlog], showgrid=True, row=row, col=column)
-        fig.update_yaxes(title_text=panel.ylabel, type=log[panel.ylog], showgrid=True, range=panel.ylim, row=row,
+        y_range = panel.ylim if panel.ylim is None or not panel.ylog else [float(np.log10(v)) for v in panel.ylim]
+        fig.update_yaxes(title_text=panel.ylabel, type=log[panel.ylog], showgrid=True, range=y_range, row=row,
                          col=column)
         axes = fig.get_subplot(row, column)
         fig.update_layout({legend: dict(x=axes.xaxis.domain[1], y=axes.yaxis.domain[1], xanchor="right",

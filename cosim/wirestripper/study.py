@@ -222,11 +222,16 @@ class Comparison:
 
     def charts(self) -> dict:
         """File name -> cosim.plots.Chart: the controllers' force tracking on the nominal cable."""
+        from ..checks import ScenarioError
         from ..runner import structure_of
+        from .analysis import SIGNALS
         from .plots import comparison_charts
 
-        structure = structure_of(self.trials.manifest["scenario_file"])
-        return comparison_charts(self.nominal_frames(), structure.analysis.signals)
+        try:
+            signals = structure_of(self.trials.manifest["scenario_file"]).analysis.signals
+        except (ScenarioError, OSError):  # the scenario moved or changed since: the signals' default names
+            signals = {name: signal.defaults[0] for name, signal in SIGNALS.items() if signal.defaults}
+        return comparison_charts(self.nominal_frames(), signals)
 
     def figures(self) -> dict:
         from ..plots import draw_all

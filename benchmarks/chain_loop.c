@@ -8,23 +8,14 @@
  * usage: chain_loop BINARY.so GUID N STEPS STEP_SIZE VR_IN VR_OUT INPUT_VALUE
  * prints the microseconds per FMU-step (per instance and macro step) of the loop alone (instantiation,
  * initialization and freeing are outside the clock) and the last instance's output. */
-#include <dlfcn.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
 
-#include "fmi2Functions.h"
+#include "native_fmi2.h"
 
 #define MAX_N 256
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                   fmi2String message, ...) {
-    (void)env; (void)category;
-    if (status > fmi2Warning) fprintf(stderr, "[%s] %s\n", name, message);
-}
-
-#define LOAD(name) name##TYPE *name = (name##TYPE *)dlsym(lib, #name); if (!name) { fprintf(stderr, "no %s\n", #name); return 2; }
 
 int main(int argc, char **argv) {
     fmi2Component c[MAX_N];

@@ -2,21 +2,12 @@
 /* The lower bound for one FMU: a plain C loop over the FMU's own binary (dlopen), setting the inputs,
  * stepping and reading the outputs every macro step, as a master must. Compiled by bench.py.
  * usage: native_loop BINARY.so GUID STEPS STEP_SIZE VR_IN1 VALUE1 [VR_IN2 VALUE2] -- VR_OUT...   */
-#include <dlfcn.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
 
-#include "fmi2Functions.h"
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                   fmi2String message, ...) {
-    (void)env; (void)category;
-    if (status > fmi2Warning) fprintf(stderr, "[%s] %s\n", name, message);
-}
-
-#define LOAD(name) name##TYPE *name = (name##TYPE *)dlsym(lib, #name); if (!name) { fprintf(stderr, "no %s\n", #name); return 2; }
+#include "native_fmi2.h"
 
 int main(int argc, char **argv) {
     fmi2ValueReference vr_in[8], vr_out[16];

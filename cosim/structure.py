@@ -27,7 +27,7 @@ from pathlib import Path
 from .checks import Checker, connection_problem, join, named_tables, nearest, value_problem
 from .descriptions import NUMERIC_KINDS, DescriptionError, ModelDescription, VariableSpec, describe_block, read_fmu
 from .dependencies import feedthrough_plan, stepping_order
-from .scenario import Scenario, ScenarioWarning, fmu_file, fmu_scenario, read
+from .scenario import Scenario, ScenarioWarning, fmu_file, read
 from .system import (AnalysisSpec, Bound, ComponentSpec, Connection, Event, OutputSpec,  # noqa: F401 (re-exported)
                      Settings, SystemStructure)
 

@@ -20,7 +20,7 @@ def validate(path: str | Path) -> list[str]:
     from .checks import ScenarioError
     from .descriptions import DescriptionError, read_fmu
     from .runner import RunFailed, run
-    from .structure import fmu_scenario
+    from .scenario import fmu_scenario
 
     path = Path(path)
     if not path.is_file():

@@ -102,11 +102,12 @@ def execute_shipped(task: dict, blobs: dict[str, bytes]) -> dict:
     from .bundle import FileCache, installed_code
 
     if task.get("cosim_version") not in (None, __version__):  # another cosim may read the scenario otherwise
-        return _refused(task, f"this worker has cosim {__version__}, the client {task['cosim_version']}: install the "
-                        "same version on the workers")
+        return task_error(task, f"this worker has cosim {__version__}, the client {task['cosim_version']}: install "
+                          "the same version on the workers", _worker_name())
     if task.get("cosim_code") not in (None, installed_code()):  # the same version, other files
-        return _refused(task, f"this worker's cosim {__version__} is not the client's: their installed files differ (a "
-                        "changed module, an application's other data); install the client's cosim on the workers")
+        return task_error(task, f"this worker's cosim {__version__} is not the client's: their installed files differ "
+                          "(a changed module, an application's other data); install the client's cosim on the workers",
+                          _worker_name())
     try:
         task = FileCache(shipped_files_folder()).localized(task, blobs)
     except Exception as exc:  # a full disk, a corrupted transfer: this run's error
@@ -136,11 +137,6 @@ def shipped_files_folder() -> Path:
 
 def _worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
-
-
-def _refused(task: dict, error: str) -> dict:
-    """A task this worker does not run: its cosim is not the client's."""
-    return task_error(task, error, _worker_name())
 
 
 def task_error(task: dict, error: str, worker: str = "") -> dict:

@@ -155,6 +155,8 @@ def generate_header(table: ModelTable, token: str) -> str:
         c_type = _C_TYPES[v.type]
         dims = "".join(f"[{d}]" for d in v.dimensions or ())
         lines.append(f"    {c_type}{'' if c_type.endswith('*') else ' '}{v.name}{dims}; {_member_comment(v)}")
+    for row in table.storage:
+        lines.append(f"    double {row.name}[{row.length}]; /* storage: {row.description.replace('*/', '* /')} */")
     lines.append("} ModelVariables;")
     lines.append("")
     for k, v in enumerate(table.variables):

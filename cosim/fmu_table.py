@@ -29,6 +29,12 @@ defines the optional hook ``model_on_call`` (``fmu_framework.h``), which the fra
 each FMI call it carries out; without it (``false``, the default) the model defines no such hook and
 every call goes on as if it had returned FW_OK.
 
+``[[storage]]`` rows (``name``, ``length``, ``description``) declare arrays of doubles that are the model's
+own and no FMI variable: a history kept per element (the cable's groove per angle), a table computed
+once. They are members of ``ModelVariables`` after the variables (``double name[length]``), so an FMU
+state saves, restores and serializes them; instantiation and reset zero them; no model description
+names them.
+
 ``[solver]`` gives the framework's two generated parameters their defaults: ``method`` ``"rk4"``
 (default), ``"sdirk3"`` or ``"exact"`` (``solver_method`` 1, 2, 3) and ``step`` (``solver_step`` [s]).
 ``"exact"`` says that ``model.c`` defines the optional hook ``model_exact_step`` (``fmu_framework.h``):
@@ -69,6 +75,33 @@ _NUMERIC_ONLY = ("min", "max", "positive")  # keys of the float and integer type
 
 class BuildError(RuntimeError):
     """A model source is inconsistent or the compiler failed; the message says where."""
+
+
+@dataclass(frozen=True)
+class Storage:
+    """A ``[[storage]]`` row: an array of doubles of the model's own (no FMI variable)."""
+
+    name: str
+    length: int
+    description: str
+
+
+def _load_storage(path: Path, rows: list, names: set[str]) -> list[Storage]:
+    out = []
+    for k, row in enumerate(rows):
+        where = f"{path}: storage '{row.get('name', f'#{k + 1}')}'"
+        if set(row) != {"name", "length", "description"}:
+            raise BuildError(f"{where}: a storage row has exactly the keys name, length and description")
+        name, length = row["name"], row["length"]
+        if not (isinstance(name, str) and name.isascii() and name.isidentifier()):
+            raise BuildError(f"{where}: the name must be a C identifier (it names a struct member)")
+        if name in names:
+            raise BuildError(f"{where}: the name is taken by a variable or another storage row")
+        if not (isinstance(length, int) and not isinstance(length, bool) and 1 <= length <= 1_000_000):
+            raise BuildError(f"{where}: length must be a whole number from 1 to 1000000, got {length!r}")
+        names.add(name)
+        out.append(Storage(name, length, str(row["description"])))
+    return out
 
 
 @dataclass
@@ -132,6 +165,7 @@ class ModelTable:
     fmi_versions: tuple[int, ...] = FMI_VERSIONS  # what it builds as ([model] fmi)
     on_call: bool = False  # model.c defines the hook model_on_call ([model] on_call)
     exact_step: bool = False  # model.c defines the hook model_exact_step ([solver] method = "exact")
+    storage: list[Storage] = field(default_factory=list)  # [[storage]]: the model's own arrays, no FMI variables
 
     @property
     def states(self) -> list[Variable]:
@@ -360,6 +394,7 @@ def load_table(folder: Path) -> ModelTable:
         for dep in v.depends:
             if dep not in names:
                 raise BuildError(f"{path}: output '{v.name}' depends on unknown variable '{dep}'")
+    storage = _load_storage(path, data.get("storage", []), set(names))
     return ModelTable(
         identifier=model["identifier"],
         description=model["description"],
@@ -371,4 +406,5 @@ def load_table(folder: Path) -> ModelTable:
         fmi_versions=versions,
         on_call=on_call,
         exact_step=exact,
+        storage=storage,
     )

@@ -30,7 +30,11 @@ import numpy as np
 
 from ..blocks import PythonBlock, clamp, input_, local, output, parameter, register_block
 from .identification import EnvironmentIdentifier
-from .supervisor import POSITION, STOP, CutForceEstimate, StopSupervisor
+from .supervisor import POSITION, STOP, CutForceEstimate, StopSupervisor, chord
+
+# the cable the stripper is set up for (its task card: ACSR 150/20 under 3.3 mm of XLPE, paper Table 1): the
+# conductor's radius and, where no thickness is measured, the nominal insulation [m]
+CONDUCTOR_RADIUS, NOMINAL_INSULATION = 8.3e-3, 3.3e-3
 
 APPROACH, FORCE_CONTROL, HOLD, RETRACT = 0.0, 1.0, 2.0, 3.0
 
@@ -239,11 +243,12 @@ class ForceController(PythonBlock):
             phase = FORCE_CONTROL
             v[self.i_surface_at_contact] = v[self.i_x] - f / v[self.i_k_env_initial]
             self.on_contact(time, f)
-            self._cut_force = CutForceEstimate(v[self.i_surface_at_contact])
+            self._cut_force = CutForceEstimate(v[self.i_surface_at_contact], self.outer_radius())
             if v[self.i_supervise] >= 0.5:  # (without a measured thickness: to the strands)
                 self.supervisor = StopSupervisor(
                     v[self.i_surface_at_contact], v[self.i_insulation_thickness_measured],
-                    v[self.i_thickness_uncertainty], target=v[self.i_residue_target], z=v[self.i_confidence_z],
+                    v[self.i_thickness_uncertainty], self.outer_radius(), target=v[self.i_residue_target],
+                    z=v[self.i_confidence_z],
                     probe_speed=v[self.i_probe_speed], place_speed=v[self.i_place_speed],
                     conductor_margin=v[self.i_conductor_margin])
         thickness = v[self.i_insulation_thickness_measured]
@@ -278,6 +283,12 @@ class ForceController(PythonBlock):
         else:
             u = self.force_law(time, dt, f)
         v[self.i_u] = u
+
+    def outer_radius(self) -> float:
+        """[m] the cable's outer radius as the stripper's clamp measures it: the conductor's nominal radius
+        and the measured insulation thickness (the nominal cable's where none is measured)."""
+        thickness = self.values[self.i_insulation_thickness_measured]
+        return CONDUCTOR_RADIUS + (thickness if thickness > 0 else NOMINAL_INSULATION)
 
     def identified_cut_force(self, x: float, force: float) -> float:
         """[N] the force the cut runs at, as this controller identifies it (nan while unknown): by
@@ -402,6 +413,7 @@ class ImpedanceController(ForceController):
         self.v_f = 0.0
         self.identifying = v[self.i_identify] >= 0.5
         self.identifier = None  # created at first contact
+        self._yield_max, self._yield_depth = math.nan, math.nan  # the largest threshold and its depth [N], [m]
         self._k_env = None  # [N/m] the k̂ Eq. 10 used at the last sample
         self._reset_windows(time)
         sample = v[self.i_sensor_noise] ** 2 + v[self.i_quantization] ** 2 / 12.0
@@ -482,11 +494,19 @@ class ImpedanceController(ForceController):
 
     def identified_cut_force(self, x: float, force: float) -> float:
         """The identified threshold of the environment model (the largest, once it has yielded on three
-        updates: the cut, not the dent that precedes it); the running mean without identification."""
+        updates: the cut, not the dent that precedes it), carried from the depth it was identified at to
+        the blade's by the chord the edge engages (supervisor.chord: the cut runs over it); the running
+        mean without identification."""
         if self.identifier is None:
             return super().identified_cut_force(x, force)
         identifier = self.identifier
-        return identifier.f_yield_max if identifier.yield_updates >= 3 else math.nan
+        if identifier.yield_updates < 3:
+            return math.nan
+        depth = x - self.values[self.i_surface_at_contact]
+        if not identifier.f_yield_max <= self._yield_max:  # a new largest threshold: where it was identified
+            self._yield_max, self._yield_depth = identifier.f_yield_max, max(depth, CutForceEstimate.DENT_DEPTH)
+        radius = self.outer_radius()
+        return self._yield_max * chord(radius, max(depth, self._yield_depth)) / chord(radius, self._yield_depth)
 
     def force_law(self, time, dt, force):
         v = self.values

@@ -57,27 +57,48 @@ class Command(NamedTuple):
 RUN_FORCE_LAW, STOP_FEED = Command(FORCE), Command(STOP)  # the two without arguments: built once
 
 
+def chord(outer_radius: float, depth: float) -> float:
+    """[m] the chord a straight edge engages on a circle of `outer_radius` at `depth` below it."""
+    depth = min(max(depth, 0.0), outer_radius)
+    return 2.0 * math.sqrt(2.0 * outer_radius * depth - depth * depth)
+
+
 class CutForceEstimate:
-    """F̂_cut [N]: the running mean of the measured force while the blade advances past the wedge's
-    dent (the cut runs at the material's force, whatever the controller) — the mean of the first
-    `memory` such samples, then an exponential average over that many."""
+    """F̂_cut [N]: the force the cut runs at. A straight edge cuts over the chord it engages, which grows
+    with the depth (2 sqrt(2 R d − d²) on the cable's outer radius R, as the stripper's clamp measures
+    it), so what is estimated is the cut's force per unit chord — the running mean of force / chord
+    while the blade advances past the wedge's dent (the cut runs at the material's force, whatever the
+    controller), the mean of the first `memory` such samples, then an exponential average over that
+    many — and :attr:`value` is that times the chord at the blade's last depth."""
 
     DENT_DEPTH = 150e-6  # [m] past the dent (p_cut ~ 50-150 um) the force is the cut's
     MIN_SAMPLES = 3
 
-    def __init__(self, surface: float, memory: int = 200):
-        self.surface, self.memory = surface, memory
-        self.value = math.nan
+    def __init__(self, surface: float, outer_radius: float, memory: int = 200):
+        self.surface, self.outer_radius, self.memory = surface, outer_radius, memory
+        self.per_chord = math.nan  # [N/m]
         self.samples = 0
         self._last_x = None
+        self._depth = 0.0
 
     def update(self, x: float, force: float) -> float:
-        if self._last_x is not None and x > self._last_x and x - self.surface > self.DENT_DEPTH:
+        self._depth = x - self.surface
+        if self._last_x is not None and x > self._last_x and self._depth > self.DENT_DEPTH:
             self.samples += 1
-            self.value = force if self.samples == 1 else self.value + (force - self.value) / min(self.samples,
-                                                                                                  self.memory)
+            ratio = force / chord(self.outer_radius, self._depth)
+            self.per_chord = ratio if self.samples == 1 else self.per_chord + (ratio - self.per_chord) / min(
+                self.samples, self.memory)
         self._last_x = x
         return self.value
+
+    def at(self, x: float) -> float:
+        """[N] the cut's force with the blade at x."""
+        return self.per_chord * chord(self.outer_radius, x - self.surface)
+
+    @property
+    def value(self) -> float:
+        """[N] the cut's force at the blade's last depth (nan until known)."""
+        return self.per_chord * chord(self.outer_radius, self._depth) if self.samples else math.nan
 
     @property
     def known(self) -> bool:
@@ -90,7 +111,7 @@ class StopSupervisor:
     MIN_PROBE_SAMPLES = 4  # a line through fewer reload samples is not a fit
     MAX_PROBES = 6
 
-    def __init__(self, surface: float, thickness: float, uncertainty: float, *, target: float = 25e-6,
+    def __init__(self, surface: float, thickness: float, uncertainty: float, outer_radius: float, *, target: float = 25e-6,
                  z: float = 2.0, probe_low: float = 0.3, probe_high: float = 0.8, probe_speed: float = 0.5e-3,
                  place_speed: float = 1e-3, conductor_margin: float = 0.5, place_tolerance: float = 2e-6):
         self.surface, self.thickness, self.uncertainty = surface, thickness, uncertainty
@@ -103,7 +124,7 @@ class StopSupervisor:
         # goes on to the strands
         self.checkpoint = surface + max(thickness - z * uncertainty - target, 0.0) if thickness > 0 else math.inf
         self.inconclusive = False  # MAX_PROBES probes without a fit: placed blind at the bound
-        self._cut = CutForceEstimate(surface)
+        self._cut = CutForceEstimate(surface, outer_radius)
         self.residue_estimate = math.nan  # ρ̂ [m]
         self.groove_depth = math.nan  # x_g − surface [m]
         self.probe_stiffness = math.nan  # k [N/m]
@@ -127,12 +148,14 @@ class StopSupervisor:
         """One sample: x the measured blade position [m], force the measured force [N]."""
         if self.state == DONE:
             return STOP_FEED
-        if self._cut.known and force > (1.0 + self.conductor_margin) * self.cut_force:
+        if self._cut.known and force > (1.0 + self.conductor_margin) * self._cut.at(x):
             # a material that cuts at F̂_cut cannot carry this: the strands
             self.state, self.stopped_at_conductor, self.residue_estimate = DONE, True, 0.0
             return STOP_FEED
         if self.state == CUT:
             self._cut.update(x, force)  # while the force law cuts (not while probing or placing)
+        else:
+            self._cut._depth = x - self.surface  # the cut force of the probes: at the blade's depth
             if x < self.checkpoint or not self._cut.known:
                 return RUN_FORCE_LAW
             self.state = UNLOAD

@@ -30,7 +30,7 @@ each FMI call it carries out; without it (``false``, the default) the model defi
 every call goes on as if it had returned FW_OK.
 
 ``[[storage]]`` rows (``name``, ``length``, ``description``) declare arrays of doubles that are the model's
-own and no FMI variable: a history kept per element (the cable's groove per angle), a table computed
+own and no FMI variable: a history kept per element (a groove's depth per angle), a table computed
 once. They are members of ``ModelVariables`` after the variables (``double name[length]``), so an FMU
 state saves, restores and serializes them; instantiation and reset zero them; no model description
 names them.

@@ -1,6 +1,7 @@
 """The monolithic references of tests/test_convergence.py, computed afresh every session in a process of
 their own, which conftest.py starts as soon as the session has collected test_convergence.py: their
-minutes (rumoca's solution of WireStripperPlant.mo, scipy's of the closed loop) run on the second core
+minutes (scipy's solutions of the whole plant as one ODE, cosim.wirestripper.reference: the open loop at
+2 V and the position-fed cut) run on the second core
 while the other tests run on the first. A test that needs one waits for it; without a background
 process (one test run alone from an interpreter, say) it is computed where it is asked for.
 
@@ -23,14 +24,38 @@ NAMES = ("open_loop", "closed_loop")  # in the order test_convergence.py asks fo
 WAIT_S = 1800.0  # the longest a test waits for the background process
 
 
-def open_loop() -> dict[str, np.ndarray]:
-    """rumoca's solution of the open-loop plant (2 V, 1 s) with the cable's history sampled every 25 us."""
-    from modelica import simulate_modelica
+class ConstantVoltage:
+    """The open loop's 'controller': u held at `volts` (the block interface simulate_closed_loop drives)."""
 
-    harness = ("model Harness WireStripperPlant plant(u_supply = 2.0, cable(solver_step = 2.5e-5)); "
-               "end Harness;")
-    # (rumoca 0.10.2's sampler consistency check fails at rtol 1e-10 with this many samples)
-    return simulate_modelica(harness, "Harness", 1.0, 1e-4, rtol=1e-8, atol=1e-11)
+    def __init__(self, volts: float):
+        self.volts = volts
+        self.input_values, self.output_values = np.zeros(0), np.zeros(1)
+
+    def bind(self, inputs, outputs, output_values, *_):
+        self.output_values = output_values
+
+    def initialize(self, *_):
+        pass
+
+    def evaluate(self, _time):
+        self.output_values[0] = self.volts
+
+
+def open_loop_plant():
+    from cosim.fmu_build import ensure_built
+    from cosim.wirestripper.reference import Plant
+
+    motor, gear, cable = ensure_built(["ServoMotor", "GearTrain", "CablePlant"])
+    return Plant.from_fmus(motor, gear, cable, cable={"solver_step": 2.5e-5})
+
+
+def open_loop() -> dict[str, np.ndarray]:
+    """The open-loop plant (2 V, 1 s) as one scipy ODE (cosim.wirestripper.reference), the cable's history
+    committed every 25 us, its rows every 0.1 ms."""
+    from cosim.wirestripper.reference import simulate_closed_loop
+
+    rows = simulate_closed_loop(open_loop_plant(), ConstantVoltage(2.0), 1.0, 1e-4, controller_inputs=())
+    return {"time": rows["time"], "plant.cable.f": rows["f"], "plant.cable.cut_depth": rows["cut_depth"]}
 
 
 def closed_loop_plant():

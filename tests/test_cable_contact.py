@@ -3,16 +3,22 @@
 The CablePlant FMU's closed-form layer law (models_src/cable_plant/README.md) is checked against a
 plane-strain finite-element model of what it approximates: a rigid frictionless flat punch of the
 FMU's contact width on the remaining XLPE layer, bonded to an aluminium layer one strand diameter
-thick on a rigid core. At three residues reached by cutting (1 mm, 100 um, 20 um) the FMU's
-tangent stiffness on elastic unloading must agree within 20 %. The FE model shares nothing with the
-model code: mesh, material and boundary conditions are set up here."""
+thick on a rigid core. The FMU's edge is 0.2 mm short (test_cable_plant.SHORT), so that one depth
+and one residue hold along it (the ring's bins carry the same law each over its own chord). At three
+residues reached by cutting (1 mm, 100 um, 20 um) the FMU's tangent stiffness on elastic unloading
+must agree within 20 %. The FE model shares nothing with the model code: mesh, material and boundary
+conditions are set up here."""
+
+import math
 
 import numpy as np
 import pytest
 from skfem import Basis, BilinearForm, ElementTriP2, ElementVector, MeshTri, asm, condense, solve
 from skfem.helpers import ddot, sym_grad, trace
 
-from test_cable_plant import D_AL, E_AL, E_INS, GAP, L_EDGE, NU_AL, NU_INS, T_INS, push
+from test_cable_plant import D_AL, E_AL, E_INS, GAP, NU_AL, NU_INS, SHORT, T_INS, push
+
+L_EDGE = SHORT
 
 
 def lame(modulus, nu):
@@ -58,7 +64,7 @@ def punch_stiffness_fe(width, residue, metal=D_AL, cells=40):
 def elastic_state_at(fmu_instance, target_residue):
     """Cut down to about `target_residue`, then unload 0.5 um (elastic); the FMU's stiffness there,
     measured by the force difference over 10 nm of further unloading, with its residue and width."""
-    s = fmu_instance("CablePlant", span=0.0, unevenness_amplitude=0.0)
+    s = fmu_instance("CablePlant", span=0.0, unevenness_amplitude=0.0, blade_edge_length=SHORT)
     x_cut = GAP + T_INS - target_residue
     rows = push(s, GAP + np.append(np.arange(5e-6, x_cut - GAP, 10e-6), x_cut - GAP))
     a, b = push(s, [x_cut - 0.5e-6, x_cut - 0.51e-6])
@@ -66,12 +72,18 @@ def elastic_state_at(fmu_instance, target_residue):
     return (a["f"] - b["f"]) / 0.01e-6, a
 
 
+# The metal under the edge's middle (the head's angle 0, a crown there: strand_phase 0) lies below the
+# crowns' circle by the crown's profile at the two bins' middles, 1 deg either side: s^2 / (2 rho_c),
+# s = Rc 1 deg, rho_c = r_s / cos^2(lay) (the strand's section in the edge's plane)
+VALLEY = (8.3e-3 * math.radians(1.0)) ** 2 / (2 * (D_AL / 2) / math.cos(math.atan(math.pi / 12)) ** 2)
+
+
 @pytest.mark.parametrize("target_residue", [1e-3, 100e-6, 20e-6])
 def test_contact_stiffness_matches_finite_elements(fmu_instance, target_residue):
     k_fmu, state = elastic_state_at(fmu_instance, target_residue)
     assert k_fmu == pytest.approx(state["contact_stiffness"], rel=1e-3)
-    assert state["residue"] == pytest.approx(target_residue, rel=0.1)
-    k_fe = punch_stiffness_fe(state["contact_width"], state["residue"])
+    assert state["residue"] == pytest.approx(target_residue, abs=0.1 * target_residue + 3e-6)  # the cut lags the edge
+    k_fe = punch_stiffness_fe(state["contact_width"], state["residue"] + VALLEY)
     print(f"residue {state['residue'] * 1e6:.1f} um, width {state['contact_width'] * 1e6:.1f} um: "
           f"FMU {k_fmu:.4g} N/m, FE {k_fe:.4g} N/m, ratio {k_fmu / k_fe:.3f}")
     assert k_fmu == pytest.approx(k_fe, rel=0.2), (k_fmu, k_fe)

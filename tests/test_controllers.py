@@ -13,7 +13,7 @@ import pytest
 
 import cosim
 from conftest import hand_set, on_linear_spring
-from test_cable_plant import F_CUT
+from test_cable_plant import CUT_PER_LENGTH, chord
 from cosim.stats import wilson_interval
 from cosim.wirestripper.study import compare, controller_names, format_table, with_controller
 
@@ -106,15 +106,26 @@ def test_rls_tracks_moving_references_after_the_jump(scenario):
     assert np.sqrt(np.mean(error ** 2)) < 0.05 * window["reference.value"].mean()
 
 
-def test_full_operation_cuts_through_without_damaging_the_conductor():
-    result = cosim.run(SCENARIOS / "full_operation.toml", write_files=False)
-    m = result.metrics
-    assert m["residue_m"] <= 50e-6 and m["conductor_damage_m"] <= 10e-6 and m["success"] == 1.0
-    assert m["stripped_length_m"] > 0.05 and 0 < m["efficiency_m_per_min"]
-    frame = result.frame
+def test_the_nominal_full_operation_cuts_the_ring_strips_and_dents_a_crown_at_the_hold():
+    """The README's nominal run (RLS impedance, the depth stop told the true thickness): cut through all
+    around, 100 mm stripped, released. The depth stop holds the feed 25 um short of the measured thickness
+    by the encoder, but the drive's axial chain deflects under the chord's 60 N cut and the hold overshoots:
+    the blade reaches the crown under it (the head's start angle) within the hold's first 10 ms and dents
+    it 18.8 um, beyond the 10 um limit; the ring cut and the pull add no dent (measured)."""
+    result = cosim.run(SCENARIOS / "full_operation.toml", {"record.variables": ["cable.*", "controller.phase", "gear.x"]},
+                       write_files=False)
+    m, frame = result.metrics, result.frame
+    assert m["residue_max_m"] <= 50e-6 and m["cut_through_fraction"] == 1.0 and m["strip_state"] == 2
+    assert m["stripped_length_m"] == pytest.approx(0.1, abs=1e-5) and 0 < m["efficiency_m_per_min"]
     assert frame["gear.x"].iloc[-1] == pytest.approx(0.0, abs=1e-4)  # released and returned
     phases = frame["controller.phase"].to_numpy()
     assert list(dict.fromkeys(phases)) == [0.0, 1.0, 2.0, 3.0]  # approach, force, hold, retract
+    hold = frame.index[np.argmax(phases >= 2)]
+    damage = frame["cable.conductor_damage"]
+    assert damage.loc[:hold - 1e-3].max() == 0.0                      # no dent before the hold
+    assert damage.loc[hold + 0.02] == damage.iloc[-1]                   # all of it within the hold's 20 ms
+    assert 10e-6 < m["conductor_damage_m"] < 30e-6 and m["success"] == 0.0
+    assert m["worst_dent_angle_rad"] == pytest.approx(0.0, abs=1e-9)    # the crown under the head's start
 
 
 @pytest.fixture(scope="module")
@@ -128,61 +139,65 @@ def full_runs():
 
 @pytest.mark.parametrize("controller", controller_names())
 def test_every_controller_runs_the_full_operation(controller, full_runs):
-    """On the nominal cable every controller approaches, cuts through within the residue tolerance,
-    dents the conductor by less than the damage tolerance, holds, strips and retracts. In the
-    insulation the force never exceeds the cut force (the layer cannot carry more); the controllers that
-    overshoot the depth stop onto the bare strands press harder only there, and dent only there
-    (measured on the nominal cable: 0-3.5 um, peaks 40-108 N)."""
+    """On the nominal cable, told its true thickness, every controller approaches, cuts to the depth stop,
+    holds while the head turns the ring cut, and the pull strips 100 mm; then it retracts. In the
+    insulation the force never exceeds the cut's force per length over the engaged edge (times the
+    cable's 5 % unevenness). The ring is cut through all around; the strands are dented only where the
+    blade reached a crown (measured on the nominal cable: 0 um for five controllers, 18.8 um for the RLS
+    impedance and 19.8 um for the B-spline wavelet network, whose faster feed overshoots the stop onto the
+    crown under the blade: those two fail the 10 um limit)."""
     result = full_runs[controller]
     frame, m = result.frame, result.metrics
     assert result.ok and frame.index[-1] == 13.0
     assert list(dict.fromkeys(frame["controller.phase"])) == [0.0, 1.0, 2.0, 3.0]
-    assert m["residue_m"] <= 50e-6 and m["conductor_damage_m"] <= 10e-6 and m["stripped_length_m"] > 0.03
-    assert m["success"] == 1.0
+    assert m["residue_max_m"] <= 50e-6 and m["cut_through_fraction"] == 1.0
+    assert m["strip_state"] == 2 and m["stripped_length_m"] == pytest.approx(0.1, abs=1e-5)
+    assert m["success"] == float(m["conductor_damage_m"] <= 10e-6)
     in_insulation = frame["cable.layer"].to_numpy() == 1
     on_layer = frame["cable.f"].to_numpy()[in_insulation]
-    assert np.all(on_layer <= (1 + 0.05) * F_CUT * (1 + 1e-9))  # F_cut times the cable's 5 % unevenness
-    # a dent only where the blade reached the bare strands: the controllers feed at up to 12 mm/s
-    # through the 20.7 N cut (their 80 N reference out of reach) and arrive within one macro step
-    if m["conductor_damage_m"] > 0:
+    engaged = frame["cable.engaged_length"].to_numpy()[in_insulation]
+    assert np.all(on_layer <= (1 + 0.05) * CUT_PER_LENGTH * engaged * (1 + 1e-9))
+    if m["conductor_damage_m"] > 0:   # a dent only where the blade met a crown
         assert frame["cable.layer"].max() == 2
     assert abs(frame["gear.x"].iloc[-1]) < 1e-4  # back at the start
 
 
 def test_the_rls_controller_cuts_without_chatter(full_runs):
     """Steady cutting: the RLS controller's voltage never jumps from one limit to the other, and its
-    force ripple while the cut advances is within the baselines' (the force a cut runs at is the
-    material's, 5 % uneven; a chattering controller adds its own)."""
+    force's jitter while the cut advances (the change from one sample to the next: what chatter adds; the
+    chord's growth and the material's unevenness are slow) is within the baselines'."""
     rls = full_runs["rls_impedance"].metrics
     assert rls["voltage_reversals_per_s"] == 0.0
     baselines = [run.metrics for name, run in full_runs.items() if name != "rls_impedance"]
-    assert rls["cut_force_ripple_N"] <= max(m["cut_force_ripple_N"] for m in baselines)
-    assert rls["cut_force_ripple_N"] < 0.05 * F_CUT
+    assert rls["cut_force_jitter_N"] <= max(m["cut_force_jitter_N"] for m in baselines)
 
 
 def test_the_phases_and_the_efficiency_follow_each_controller(full_runs):
-    """The strip starts when the feed holds (a condition event), so the operation time is each
-    controller's own: the strip begins at the hold and the release 4 s later."""
+    """The ring cut starts when the feed holds (a condition event), the pull 0.6 s later, and the release
+    once the insulation is off (another: the cable's strip_state), so the operation time is each
+    controller's own: the release 4.6 s after the hold (0.6 s of ring cut, 100 mm at 25 mm/s)."""
     for run in full_runs.values():
         frame = run.frame
         hold = frame.index[np.argmax(frame["controller.phase"].to_numpy() >= 2)]
-        assert [e["held_s"] for e in run.fired_events] == [hold] * 3
-        assert frame["cable.stripped_length"].loc[:hold].max() == 0.0
+        held = [e["held_s"] for e in run.fired_events]
+        assert held[:3] == pytest.approx([hold] * 3, abs=1e-9) and held[3] == pytest.approx(hold + 4.6, abs=2e-3)
+        assert frame["cable.stripped_length"].loc[:hold + 0.6].max() == 0.0
         release = frame.index[np.argmax(frame["controller.phase"].to_numpy() == 3)]
-        assert release == pytest.approx(hold + 4.0, abs=1.5e-3)
+        assert release == pytest.approx(hold + 4.6, abs=2.5e-3)
     efficiencies = {round(run.metrics["efficiency_m_per_min"], 4) for run in full_runs.values()}
     assert len(efficiencies) > 1
 
 
 @pytest.mark.parametrize("controller", ["rls_impedance", "pid_force"])
-def test_a_controller_detects_the_conductor_from_its_identified_cut_force(controller):
-    """No depth stop: the controller cuts until the force exceeds the cut force it identified (the RLS
-    controller: its environment model's threshold; the others: the running mean of the force while
-    the blade advances) by the margin — on the strands, which do not cut — and holds there: at the
-    first sample pressing the strands, cut through, with no dent after it. The dent of the impact step
-    itself is the approach speed's (a full-speed cut, ~16 mm/s, meets the strands within one 1 ms
-    step: 8-14 um on the nominal cable against the 10 um allowed), which is what a stop before the
-    strands is for."""
+def test_a_force_threshold_on_the_identified_cut_force_detects_the_strands_only_once_dented(controller):
+    """No depth stop: the controller cuts until the force exceeds the cut force it identified (carried to
+    the blade's depth over the chord the edge engages; the RLS controller: its environment model's
+    largest threshold, the others: the running mean of the force per chord) by the margin, and holds.
+    The round crowns bear a few newtons at a 10 um dent (tests/test_cable_plant.py), a fraction of the
+    margin on a 60 N cut: the detection fires, on the strands, only once a crown is dented far beyond the
+    10 um limit. Measured on the nominal cable: 130-145 um. The identified cut force is the running mean's
+    within 10 %; the RLS model's threshold, identified at shallower depths where the dent zones at the
+    chord's ends weigh more and carried over by the chord, comes out some 26 % low (measured)."""
     result = cosim.run(with_controller(SCENARIOS / "full_operation.toml", controller),
                        {"controller.insulation_thickness_measured": 0.0,
                         "record.variables": ["cable.*", "controller.*"]}, write_files=False)
@@ -190,22 +205,25 @@ def test_a_controller_detects_the_conductor_from_its_identified_cut_force(contro
     hold = int(np.argmax(frame["controller.phase"].to_numpy() == 2))
     assert hold > 0 and frame["cable.layer"].iloc[hold] == 2  # held on the conductor
     threshold = frame["controller.cut_force_estimate"].iloc[hold]
-    assert threshold == pytest.approx(F_CUT, rel=0.1)  # the identified threshold is the cut force
+    depth = frame["cable.cut_depth"].iloc[hold]
     if controller == "rls_impedance":
-        # the largest threshold its environment model identified
-        assert threshold == frame["controller.yield_force_estimate"].iloc[:hold + 1].max()
+        assert 0.6 < threshold / (CUT_PER_LENGTH * chord(depth)) < 0.85
+    else:
+        assert threshold == pytest.approx(CUT_PER_LENGTH * chord(depth), rel=0.1)  # the cut's force at that depth
     assert frame["cable.f"].iloc[hold] > 1.5 * threshold > frame["cable.f"].iloc[hold - 1]  # detect_samples = 1
-    through = int(np.argmax(frame["cable.layer"].to_numpy() == 2))  # the layer cut through
-    assert hold == through + 1  # detected at the next sample: the first one pressing the strands
-    assert m["residue_m"] == 0.0 and m["conductor_damage_m"] == frame["cable.conductor_damage"].iloc[hold]
-    assert m["conductor_damage_m"] < 20e-6
+    through = int(np.argmax(frame["cable.layer"].to_numpy() == 2))  # the edge first on a crown
+    assert hold >= through + 2   # the crown's few newtons are not felt at once: the blade presses on
+    assert m["conductor_damage_m"] > 50e-6 and m["success"] == 0.0
 
 
 @pytest.mark.parametrize("controller", ["rls_impedance", "pid_force"])
-def test_the_supervisor_identifies_the_groove_and_stops_within_the_residue_bound(controller):
-    """The identification-based stop on the physical cable: its probe finds the groove bottom the
-    cable reports (cut + dent) within 2 um — the blade's lead over it, F_cut/k, is some 25 um — and the
-    operation ends cut through and undamaged."""
+def test_the_supervisor_identifies_the_groove_and_ends_at_the_strands(controller):
+    """The identification-based stop on the physical cable: its cut-force estimate is the cut's over the
+    chord; its probe's line puts the groove bottom 5-30 um short of the one the cable reports (cut + dent;
+    measured 16 um): reloaded, the edge's contact over the chord stiffens as the chord's ends engage, so a
+    line's intercept falls before the bottom (a straight edge on a flat groove gave 2 um). At the study's
+    sigma (168 um) the bound lies past the strands, so it ends there, by its force margin — which, on round
+    crowns, fires only far past the 10 um limit (measured 136-141 um)."""
     result = cosim.run(with_controller(SCENARIOS / "full_operation.toml", controller),
                        {"controller.supervise": 1.0, "record.variables": ["cable.*", "controller.*"]},
                        write_files=False)
@@ -215,10 +233,10 @@ def test_the_supervisor_identifies_the_groove_and_stops_within_the_residue_bound
     assert first_place > 0
     row = frame.iloc[first_place]
     groove = row["cable.cut_depth"] + row["cable.plastic_depth"]
-    assert row["controller.groove_depth_estimate"] == pytest.approx(groove, abs=2e-6)
-    assert row["controller.residue_estimate"] == pytest.approx(row["cable.residue"], abs=2e-6)
-    assert row["controller.cut_force_estimate"] == pytest.approx(F_CUT, rel=0.1)
-    assert m["residue_m"] <= 50e-6 and m["conductor_damage_m"] <= 10e-6 and m["success"] == 1.0
+    assert 5e-6 < groove - row["controller.groove_depth_estimate"] < 30e-6
+    assert 5e-6 < row["controller.residue_estimate"] - row["cable.residue"] < 30e-6
+    assert row["controller.cut_force_estimate"] == pytest.approx(CUT_PER_LENGTH * chord(groove), rel=0.1)
+    assert m["residue_max_m"] <= 50e-6 and m["conductor_damage_m"] > 50e-6 and m["success"] == 0.0
 
 
 @pytest.mark.parametrize("environment", ["linear spring", "physical cable"])

@@ -1,8 +1,10 @@
 """The co-simulation against a monolithic solution of the whole coupled plant.
 
-Open loop: models_src/WireStripperPlant.mo (the three Modelica models composed into one) simulated by
-rumoca. Closed loop: the same equations as one scipy ODE with the controller sampled in it
-(cosim.wirestripper.reference). The FMUs' internal substeps are made small in the open-loop study so that what is
+Open loop (2 V) and closed loop (a position-fed cut): the three models' equations as one scipy ODE,
+the controller sampled in it (cosim.wirestripper.reference, written from the models' specifications
+apart from their C; its cable is checked against the FMU in tests/test_cable_plant.py). The open loop
+was rumoca's solution of models_src/WireStripperPlant.mo before the cable became a ring of angle bins:
+rumoca integrates those arrays at some 0.1 s per simulated ms, too slow for a second of the plant. The FMUs' internal substeps are made small in the open-loop study so that what is
 measured is the coupling error of the macro step alone."""
 
 from __future__ import annotations
@@ -14,20 +16,19 @@ import pytest
 
 import cosim
 import references
-from cosim.wirestripper.reference import CableHistory
 
 ROOT = Path(__file__).resolve().parent.parent
 OPEN_LOOP = ROOT / "scenarios" / "open_loop.toml"
 DEFAULT = ROOT / "scenarios" / "default.toml"
 STEPS = [2e-3, 1e-3, 5e-4, 2.5e-4]
 # the cable's history is sampled every cable substep (CablePlant.mo): 25 us divides every macro step, so the
-# FMU commits on the grid rumoca samples on
+# FMU commits on the grid the reference commits on
 FINE = {"gear.solver_step": 1e-5, "cable.solver_step": 2.5e-5, "motor.solver_step": 1e-6}
 
 
 @pytest.fixture(scope="module")
 def open_loop_reference():
-    ref = references.load("open_loop")  # rumoca's solution of WireStripperPlant.mo (tests/references.py)
+    ref = references.load("open_loop")  # the whole plant as one scipy ODE (tests/references.py)
     assert ref["plant.cable.cut_depth"][-1] > 1e-3  # the blade reached the insulation and cuts
     return ref
 
@@ -124,13 +125,20 @@ def test_closed_loop_follows_the_monolithic_plant(closed_loop_reference, algorit
 
 
 def test_force_is_read_after_the_new_blade_position_reached_the_cable(closed_loop_reference):
-    """Every recorded force is the cable's force at the recorded position of the same instant."""
+    """Every recorded force is the cable's force at the recorded position of the same instant. The cable's
+    history is its own (no FMI variable), so the reference's cable replays it: fed each row's position,
+    held over the step that follows (ten commits), it must give the next row's force at the next row's
+    position."""
     plant, _ = closed_loop_reference
-    frame = cosim.run(DEFAULT, {"simulation.stop": 1.5, "record.variables": ["gear.x", "cable.*"]},
+    frame = cosim.run(DEFAULT, {"simulation.stop": 0.8, "record.variables": ["cable.x", "cable.f"]},
                       write_files=False).frame
-    rows = frame.iloc[::10]
-    # the force of the history committed before the step (the held locals) at the recorded position
-    expected = [plant.contact(x, CableHistory(cut, plastic, damage)).force for x, cut, plastic, damage in
-                zip(rows["gear.x"], rows["cable.cut_depth_held"], rows["cable.plastic_depth_held"],
-                    rows["cable.conductor_damage_held"])]
-    assert np.max(np.abs(rows["cable.f"].to_numpy() - expected)) < 1e-9 * max(1.0, max(expected))
+    xs, forces = frame["cable.x"].to_numpy(), frame["cable.f"].to_numpy()
+    commits = int(round((frame.index[1] - frame.index[0]) / plant.cable["solver_step"]))
+    history = plant.fresh_history()
+    expected = [plant.contact(xs[0], history).force]
+    for k in range(1, len(xs)):
+        for _ in range(commits):
+            history = plant.contact(xs[k - 1], history).history
+        expected.append(plant.contact(xs[k], history).force)
+    assert max(expected) > 10.0  # it cuts
+    assert np.max(np.abs(forces - np.array(expected))) < 1e-6 * max(1.0, max(expected))

@@ -56,10 +56,14 @@ def declared_bounds() -> list[tuple[str, str, str, float]]:
 
 
 # A bound whose other parameters must move with it, because model.c checks them together (the steel
-# core thinner than the conductor, a strand no thicker than the core): each partner goes to its own
+# core thinner than the conductor, a strand no thicker than the core, an outer strand thinner than the
+# conductor's radius, the conductor's offset inside its insulation and below its radius): each partner goes to its own
 # declared bound, named here.
 PARTNERS = {
-    ("CablePlant", "conductor_diameter", "min"): {"steel_core_diameter": "min", "steel_strand_diameter": "min"},
+    ("CablePlant", "conductor_diameter", "min"): {"steel_core_diameter": "min", "steel_strand_diameter": "min",
+                                                  "aluminium_strand_diameter": "min"},
+    ("CablePlant", "aluminium_strand_diameter", "max"): {"conductor_diameter": "max"},
+    ("CablePlant", "eccentricity", "max"): {"insulation_thickness": "max", "conductor_diameter": "max"},
     ("CablePlant", "steel_core_diameter", "min"): {"steel_strand_diameter": "min"},
     ("CablePlant", "steel_core_diameter", "max"): {"conductor_diameter": "max"},
     ("CablePlant", "steel_strand_diameter", "max"): {"steel_core_diameter": "max", "conductor_diameter": "max"},

@@ -81,3 +81,39 @@ def test_ripple_and_jitter_of_known_signals():
     alternating = metrics.compute(frame(20.0 + 0.3 * (-1.0) ** np.arange(n), 80.0, cut=cut), SIGNALS)
     assert alternating["cut_force_ripple_N"] == pytest.approx(0.3, rel=1e-6)  # (an odd count of samples)
     assert alternating["cut_force_jitter_N"] == pytest.approx(0.6, rel=1e-6)
+
+
+RING = {"force": "cable.f", "residue": "cable.residue", "residue_max": "cable.residue_max",
+        "conductor_damage": "cable.conductor_damage", "stripped_length": "cable.stripped_length",
+        "strip_state": "cable.strip_state", "blade_position": "gear.x"}
+
+
+def operation(residue_max=20e-6, damage=5e-6, strip_state=2, residue=0.0):
+    """A stripping operation's last rows, the cable's ring outputs as given (the strip ran 0.4 s)."""
+    n = 1000
+    states = np.where(np.arange(n) < 500, 0, np.where(np.arange(n) < 900, 1, strip_state))
+    columns = {"cable.f": np.full(n, 10.0), "cable.residue": np.full(n, residue),
+               "cable.residue_max": np.full(n, residue_max), "cable.conductor_damage": np.full(n, damage),
+               "cable.stripped_length": np.full(n, 0.1 if strip_state == 2 else 0.0),
+               "cable.strip_state": states.astype(float), "gear.x": np.zeros(n)}
+    return pd.DataFrame(columns, index=pd.Index(np.round(np.arange(n) * DT, 12), name="time"))
+
+
+@pytest.mark.parametrize("residue_max, damage, strip_state, success", [
+    (49e-6, 9.9e-6, 2, 1.0),   # through all around, the worst dent within the limit, stripped
+    (51e-6, 9.9e-6, 2, 0.0),   # a sector 1 um past the residue tolerance (50 um)
+    (49e-6, 10.1e-6, 2, 0.0),  # a strand 0.1 um past the damage limit (10 um)
+    (49e-6, 9.9e-6, 3, 0.0),   # the strip failed: the ligament held
+    (49e-6, 9.9e-6, 1, 0.0),   # the pull still running at the end
+])
+def test_success_is_pinned_on_both_sides_of_each_threshold(residue_max, damage, strip_state, success):
+    out = metrics.compute(operation(residue_max, damage, strip_state), RING, cutting=True)
+    assert out["success"] == success
+    assert out["residue_max_m"] == residue_max and out["conductor_damage_m"] == damage
+    assert out["strip_time_s"] == pytest.approx(0.4 if strip_state != 1 else 0.5, abs=1.5 * DT)
+
+
+def test_success_reads_the_whole_ring_not_the_blades_angle():
+    """The residue at the blade's angle is 0 (cut through there), the ring's largest 0.3 mm: not a success."""
+    out = metrics.compute(operation(residue_max=300e-6, residue=0.0), RING, cutting=True)
+    assert out["residue_m"] == 0.0 and out["success"] == 0.0

@@ -27,14 +27,22 @@ SIGNALS = {
     "cut_depth": Signal("depth of the cut groove [m]", ("cable.cut_depth",)),
     "conductor_damage": Signal("the blade's penetration into the conductor [m]", ("cable.conductor_damage",)),
     "residue": Signal("insulation left under the blade [m]", ("cable.residue",)),
+    "residue_max": Signal("the largest residue around the ring [m]", ("cable.residue_max",)),
+    "residue_mean": Signal("the mean residue around the ring [m]", ("cable.residue_mean",)),
+    "cut_through_fraction": Signal("the share of the ring's angle cut through", ("cable.cut_through_fraction",)),
+    "engaged_length": Signal("length of the edge pressing the insulation [m]", ("cable.engaged_length",)),
+    "worst_dent_angle": Signal("angle of the worst-dented strand's crown [rad]", ("cable.worst_dent_angle",)),
+    "strip_state": Signal("the strip: 0 not pulled, 1 coming off, 2 stripped, 3 failed", ("cable.strip_state",)),
     "stripped_length": Signal("axially stripped length [m]", ("cable.stripped_length",)),
     "stiffness_estimate": Signal("the controller's identified stiffness k̂_env [N/m]", ("controller.k_env_estimate",)),
     "contact_stiffness": Signal("the cable's true contact stiffness [N/m]", ("cable.contact_stiffness",)),
     "stiffness_scale": Signal("the cable's stiffness multiplier: events on it are stiffness jumps",
                               ("cable.stiffness_scale",)),
     "cutting": Signal("the cable's cutting switch (a parameter)", ("cable.cutting",)),
-    "rotation_speed": Signal("the blade's rotation speed: an operation strips when it is > 0 at some time",
+    "rotation_speed": Signal("the head's rotation speed: an operation strips when it is > 0 at some time",
                              ("cable.rotation_speed",)),
+    "stripping": Signal("the stripper's pull (a parameter): an operation strips when it is on at some time",
+                        ("cable.stripping",)),
 }
 
 
@@ -64,7 +72,11 @@ class StrippingAnalysis(Analysis):
             if "rotation_speed" in signals:
                 ref = signals["rotation_speed"]
                 rotation = [structure.start_value(ref) or 0.0] + [v for _, v in structure.value_changes(ref)]
-            stripping = cutting and any(r > 0 for r in rotation)
+            pulled = []
+            if "stripping" in signals:
+                ref = signals["stripping"]
+                pulled = [structure.start_value(ref) or False] + [v for _, v in structure.value_changes(ref)]
+            stripping = cutting and (any(r > 0 for r in rotation) or any(bool(p) for p in pulled))
         return {"jump_times": jump_times, "cutting": stripping}
 
     def metrics(self, frame, fired_events=()) -> dict:

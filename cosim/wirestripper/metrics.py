@@ -19,13 +19,17 @@ Key names carry their unit.
 | stiffness_error_pct | abs(k̂_env − k_true)/k_true at the end, k_true the cable's contact_stiffness output |
 | stiffness_convergence_s | time from the jump (or contact) until k̂_env stays within 5 % of k_true |
 | stability_score | 10 / (1 + σ_e / (0.02 mean f_r)), σ_e the standard deviation of f − f_r over the force-control phase once the force has reached its reference (after contact and after each jump: from the first time abs(f − f_r) ≤ 5 % f_r, at least 0.2 s later): 10 for a steady force, 5 for a 2 % ripple |
-| cut_force_ripple_N | standard deviation of the force while the cut advances (the cut depth grew since the last sample): mostly the material's (its unevenness) |
+| cut_force_ripple_N | standard deviation of the force while the cut advances (the cut depth grew since the last sample): mostly the material's (its unevenness); where the cable reports the edge's engaged length, of the force scaled to the mean engaged length (the cut runs over the chord, which grows with the depth: that growth is no ripple) |
 | cut_force_jitter_N | standard deviation of the force's change from one sample to the next while the cut advances: what a chattering controller adds (the material's unevenness is slow) |
 | voltage_reversals_per_s | jumps of the voltage from one extreme to the other (within 10 % of the largest abs(u) in force control, of either sign) per second of force control: chatter |
-| conductor_damage_m, residue_m, stripped_length_m | the cable's outputs at the end |
+| conductor_damage_m, residue_m, stripped_length_m | the cable's outputs at the end: the worst strand's dent, the residue at the blade's angle, the length the pull stripped |
+| residue_max_m, residue_mean_m, cut_through_fraction | the ring at the end: its largest and mean residue, the share of its angle cut through (residue ≤ residue_tolerance) |
+| worst_dent_angle_rad | where around the cable the worst-dented strand's crown is (the cable's frame) |
+| strip_state | the strip at the end: 0 not pulled, 1 coming off, 2 stripped, 3 failed (the ligament held) |
+| strip_time_s | how long the pull ran (the insulation coming off) |
 | operation_time_s | until the blade is back within 0.1 mm of its start after the release, else the run's length |
 | efficiency_m_per_min | stripped_length / operation_time |
-| success | cut through (residue ≤ residue_tolerance), conductor_damage ≤ damage_tolerance, stripped_length > 0 (only for an operation that cuts and strips: cutting on and the blade rotated at some time; so is efficiency) |
+| success | cut through all around (the ring's largest residue ≤ residue_tolerance, else the residue at the blade's angle where the cable reports no ring), the worst strand's dent ≤ damage_tolerance, and stripped (strip_state 2, else stripped_length > 0) (only for an operation that cuts and strips: cutting on and the head turned or the pull switched on at some time; so is efficiency) |
 """
 
 from __future__ import annotations
@@ -38,7 +42,9 @@ import pandas as pd
 from ..analysis import signal_values
 
 RESIDUE_TOLERANCE = 50e-6  # [m] the cut counts as through (CablePlant.residue_tolerance)
-DAMAGE_TOLERANCE = 10e-6  # [m] elastic blade contact on the bare conductor of at most ~50 N (5e6 N/m): no scoring
+# [m] a crown's permanent dent of 10 um (a 0.33 mm mark on a 2.78 mm strand): the damage limit (judgement;
+# a strand nicked deeper is the conductor damage the stripping standards' visual checks reject)
+DAMAGE_TOLERANCE = 10e-6
 SETTLE_EXCLUSION = 0.2  # [s] left out of the stability score after contact and after each jump
 JUMP_WINDOW = 0.3  # [s] after a stiffness jump: the plant's spike and the controller's recovery, reported apart
 RISE_BAND = 0.05  # the contact rise ends when abs(f − f_r) first falls within this share of f_r
@@ -72,7 +78,10 @@ def compute(frame: pd.DataFrame, signals: dict[str, str], jump_times=(), cutting
         contact = np.nonzero(force > 0)[0]
         out["first_contact_s"] = float(t[contact[0]]) if len(contact) else math.nan
     for signal, key in (("cut_depth", "cut_depth_m"), ("conductor_damage", "conductor_damage_m"),
-                        ("residue", "residue_m"), ("stripped_length", "stripped_length_m")):
+                        ("residue", "residue_m"), ("stripped_length", "stripped_length_m"),
+                        ("residue_max", "residue_max_m"), ("residue_mean", "residue_mean_m"),
+                        ("cut_through_fraction", "cut_through_fraction"), ("worst_dent_angle", "worst_dent_angle_rad"),
+                        ("strip_state", "strip_state")):
         values = signal_values(frame, signals, signal)
         if values is not None:
             out[key] = float(values[-1])
@@ -109,7 +118,11 @@ def compute(frame: pd.DataFrame, signals: dict[str, str], jump_times=(), cutting
     if cut is not None and force is not None:
         advancing = np.diff(cut, prepend=cut[0]) > 0
         if advancing.sum() > 2:
-            out["cut_force_ripple_N"] = float(np.std(force[advancing]))
+            engaged = signal_values(frame, signals, "engaged_length")
+            cut_force = force[advancing]
+            if engaged is not None and np.all(engaged[advancing] > 0):
+                cut_force = cut_force * np.mean(engaged[advancing]) / engaged[advancing]
+            out["cut_force_ripple_N"] = float(np.std(cut_force))
             out["cut_force_jitter_N"] = float(np.std(np.diff(force)[advancing[1:]]))
     if voltage is not None and phase is not None and np.any(phase == 1.0):
         u = voltage[phase == 1.0]
@@ -127,9 +140,14 @@ def compute(frame: pd.DataFrame, signals: dict[str, str], jump_times=(), cutting
         out["operation_time_s"] = float(operation_end - t[0])
         if cutting and "stripped_length_m" in out and out["operation_time_s"] > 0:
             out["efficiency_m_per_min"] = 60.0 * out["stripped_length_m"] / out["operation_time_s"]
-    if cutting and "residue_m" in out and "conductor_damage_m" in out:
-        out["success"] = float(out["residue_m"] <= residue_tolerance and out["conductor_damage_m"] <= damage_tolerance
-                               and out.get("stripped_length_m", 0.0) > 0)
+    strip_state = signal_values(frame, signals, "strip_state")
+    if strip_state is not None and len(t) > 1:
+        out["strip_time_s"] = float(np.sum(strip_state[:-1] == 1) * np.median(np.diff(t)))
+    residue_key = "residue_max_m" if "residue_max_m" in out else "residue_m"
+    if cutting and residue_key in out and "conductor_damage_m" in out:
+        stripped = out["strip_state"] == 2 if "strip_state" in out else out.get("stripped_length_m", 0.0) > 0
+        out["success"] = float(out[residue_key] <= residue_tolerance and out["conductor_damage_m"] <= damage_tolerance
+                               and stripped)
     return out
 
 

@@ -7,7 +7,8 @@ The equations are written here again from the model specifications (``models_src
 plain Python, independently of the FMUs' C code. Parameters are the FMUs' start values with the
 scenario's parameter values on top, so both sides simulate the same plant.
 
-Limits (stated, not hidden): the quasi-static mesh only (``mesh_model = 1``). The plant's algebraic
+Limits (stated, not hidden): the quasi-static mesh only (``mesh_model = 1``); the cable plunged at a fixed head
+angle (no rotation, no pull: the ring bins at angle 0 and the crowns under the edge). The plant's algebraic
 loop (blade position -> contact force -> the axial chain's deflection and the mesh's transmission
 error -> blade position) is solved exactly at every evaluation by Brent's method on the force.
 """
@@ -37,16 +38,94 @@ def _start_values(fmu_path) -> dict[str, float]:
 
 
 class CableHistory(NamedTuple):
-    """The contact's history [m]: committed at the end of every cable substep (CablePlant.mo)."""
+    """The contact's history (CablePlant.mo): per angle bin the cut and the wedge's dent [m], per outer
+    strand its crown's dent [m]; committed at the end of every cable substep. ``CableHistory.fresh(n, k)``
+    is an uncut cable."""
 
-    cut_depth: float = 0.0
-    plastic_depth: float = 0.0
-    conductor_damage: float = 0.0
+    cut: np.ndarray
+    dent: np.ndarray
+    strand_dent: np.ndarray
+
+    @classmethod
+    def fresh(cls, bins: int, strands: int) -> "CableHistory":
+        return cls(np.zeros(bins), np.zeros(bins), np.zeros(strands))
+
+    @property
+    def conductor_damage(self) -> float:
+        return float(np.max(self.strand_dent)) if len(self.strand_dent) else 0.0
 
 
 class Contact(NamedTuple):
     force: float                # [N]
     history: CableHistory       # as committed at this blade position
+
+
+def _layer_compliance(h: float, w: float, modulus: float, nu: float) -> float:
+    """Elastic compliance per unit length [m2/N] of a layer h bonded to a rigid base under a flat contact
+    of width w (CablePlant README: thin limit M/h, thick limit the 2D punch); 0 where h <= 0."""
+    if h <= 0:
+        return 0.0
+    e_plane = modulus / (1 - nu ** 2)
+    constrained = modulus * (1 - nu) / ((1 + nu) * (1 - 2 * nu))
+    c = 0.78962 + 1.72943 * nu - 4.93533 * nu ** 2
+    rho = h / w
+    return math.log(1 + math.pi * e_plane / constrained * rho + math.exp(2 * c) * rho ** 2) / (math.pi * e_plane)
+
+
+def _ring_bins(re, tan_clip, kappa, offsets, bin_width, metal_depth, cut, dent, r_out, cos_tilt, tip_width, tan_beta,
+               p_cut, h_ins, mu, fracture_energy, cutting, e_ins, nu_ins, d_al, e_al, nu_al):
+    """The insulation's force [N] on the edge over the ring's bins (CablePlant.mo, one bin after the other)
+    and every bin's cut and dent as they would be committed: scalar code, compiled by numba where it is
+    installed (the test extra), else run as Python."""
+    n = len(offsets)
+    new_cut, new_dent = cut.copy(), dent.copy()
+    force = 0.0
+    half = 0.5 * bin_width
+    for i in range(n):
+        offset = offsets[i]  # in (-pi, pi]
+        if abs(offset) >= 0.5 * math.pi - half:
+            continue
+        lo = max(math.tan(offset - half), -tan_clip)
+        hi = min(math.tan(offset + half), tan_clip)
+        if hi <= lo:
+            continue
+        s_mid = 0.5 * re * (lo + hi)
+        approach = r_out - math.sqrt(re * re + s_mid * s_mid) - cut[i] - dent[i]
+        room = metal_depth[i] - cut[i] - dent[i]
+        if approach <= 0 or room <= 1e-12:
+            continue
+        length = re * (hi - lo) / cos_tilt
+        width = tip_width + 2 * dent[i] * tan_beta
+        compliance = _layer_compliance(room, width, e_ins, nu_ins) / kappa + _layer_compliance(d_al, width + room, e_al, nu_al)
+        trial = approach / compliance
+        limit_dent = kappa * h_ins * (tip_width + 2 * dent[i] * (tan_beta + mu)) if (
+            not cutting or dent[i] < p_cut * (1 - 1e-12)) else 1e300
+        limit_cut = kappa * (fracture_energy + h_ins * tip_width + 2 * mu * h_ins * dent[i]) if cutting else 1e300
+        if limit_cut <= limit_dent:  # on a tie the cut
+            limit, hardening = limit_cut, 0.0
+        else:
+            limit, hardening = limit_dent, 2 * kappa * h_ins * (tan_beta + mu)
+        if trial >= limit * (1 - 1e-9):
+            excess = max(trial - limit, 0.0) * compliance
+            if hardening == 0.0:
+                taken = min(excess, room)
+                new_cut[i] = cut[i] + taken
+            else:
+                taken = min(excess / (1 + hardening * compliance), min(p_cut - dent[i], room) if cutting else room)
+                new_dent[i] = dent[i] + taken
+            force += length * min(trial, limit + hardening * taken)
+        else:
+            force += length * trial
+    return force, new_cut, new_dent
+
+
+try:  # compiled where numba is installed (the test extra): the reference's ODE calls it ~1e6 times
+    import numba
+
+    _layer_compliance = numba.njit(cache=False)(_layer_compliance)
+    _ring_bins = numba.njit(cache=False)(_ring_bins)
+except ImportError:  # plain Python: the same code, slower
+    pass
 
 
 @dataclass
@@ -94,8 +173,45 @@ class Plant:
         self.tip_width = 2 * c["blade_tip_radius"] * math.cos(c["blade_wedge_angle"] / 2)
         self.insulation_flow_pressure = (2 + math.pi) * c["insulation_yield_stress"] / math.sqrt(3)
         self.conductor_flow_pressure = (2 + math.pi) * c["aluminium_yield_stress"] / math.sqrt(3)
+        if c["pitch"] != 0.0 or c["rotation_speed"] != 0.0:
+            raise ValueError("the monolithic reference implements the plunge at a fixed head angle (rotation_speed 0, "
+                             "pitch 0) only")
+        # the ring (CablePlant.mo): bins around the stripper's axis, their local thickness to the crowns'
+        # circle and the metal's depth (the nearest crown's parabola, one strand radius at most)
+        n, rc, e, psi = int(c["ring_bins"]), c["conductor_diameter"] / 2, c["eccentricity"], c["eccentricity_angle"]
+        self.bins, self.r_s = n, c["aluminium_strand_diameter"] / 2
+        self.outer_radius = rc + c["insulation_thickness"]
+        self.bin_width = 2 * math.pi / n
+        angle = (np.arange(n) + 0.5) * self.bin_width
+        self.bin_angle = angle
+        thickness = self.outer_radius - e * np.cos(angle - psi) - np.sqrt(rc ** 2 - e ** 2 * np.sin(angle - psi) ** 2)
+        self.crown_curvature = self.r_s / math.cos(c["lay_angle"] - c["edge_tilt"]) ** 2
+        strand_angle = 2 * math.pi / int(c["outer_strand_count"])
+        seen = angle - e / rc * np.sin(angle - psi) - c["strand_phase"]
+        offset = seen - strand_angle * np.floor(seen / strand_angle + 0.5)
+        self.bin_thickness = thickness
+        self.bin_metal_depth = thickness + np.minimum((rc * offset) ** 2 / (2 * self.crown_curvature), self.r_s)
+        crown = c["strand_phase"] + strand_angle * np.arange(int(c["outer_strand_count"]))
+        self.strand_centres = np.column_stack([e * math.cos(psi) + (rc - self.r_s) * np.cos(crown),
+                                               e * math.sin(psi) + (rc - self.r_s) * np.sin(crown)])
+        self.tan_beta = math.tan(c["blade_wedge_angle"] / 2)
+        self.p_cut = c["insulation_fracture_energy"] / (2 * self.insulation_flow_pressure * self.tan_beta)
+        # seen from the edge's middle at the head's angle 0: the bins' offsets in (-pi, pi], the crowns'
+        # centres along the edge's normal and across it
+        self._offsets = np.angle(np.exp(1j * angle))
+        self._normal, self._lateral = self.strand_centres[:, 0].copy(), self.strand_centres[:, 1].copy()
+        self._ring_constants = (
+            self.outer_radius, math.cos(c["edge_tilt"]), self.tip_width, self.tan_beta, self.p_cut,
+            self.insulation_flow_pressure, float(c["flank_friction"]), float(c["insulation_fracture_energy"]),
+            bool(c["cutting"]), float(c["E_insulation"]), float(c["nu_insulation"]), float(c["aluminium_strand_diameter"]),
+            float(c["E_aluminium"]), float(c["nu_aluminium"]))
+        nodes = 48  # the crown's area: the specification's midpoint rule
+        self._crown_nodes = np.cos((np.arange(nodes) + 0.5) * (math.pi / 2 / nodes))
 
-    # -- the cable: force from the blade position and the contact's history --
+    def fresh_history(self) -> CableHistory:
+        return CableHistory.fresh(self.bins, len(self.strand_centres))
+
+    # -- the cable: force from the edge's depth and the contact's history --
 
     def encoder_position(self, phi: float) -> float:
         """The blade position the motor-shaft encoder reports for the motor angle phi [rad]
@@ -104,70 +220,87 @@ class Plant:
         count = 2 * math.pi / g["encoder_counts"]
         return g["x_start"] + self.lever * math.floor(phi / count) * count / g["ratio"]
 
-    def layer_compliance(self, h: float, w: float, modulus: float, nu: float) -> float:
-        """Elastic compliance [m/N] of a layer h bonded to a rigid base under a flat contact of width
-        w along the blade's edge (CablePlant README: thin limit M/h, thick limit the 2D punch)."""
-        if h <= 0:
+    def crown_area(self, dent: float) -> float:
+        """[m2] what the round-tipped wedge projects into a crown at the dent (CablePlant.mo, CrownArea)."""
+        if dent <= 0:
             return 0.0
-        e_plane = modulus / (1 - nu ** 2)
-        constrained = modulus * (1 - nu) / ((1 + nu) * (1 - 2 * nu))
-        c = 0.78962 + 1.72943 * nu - 4.93533 * nu ** 2
-        rho = h / w
-        return (math.log(1 + math.pi * e_plane / constrained * rho + math.exp(2 * c) * rho ** 2)
-                / (math.pi * e_plane * self.cable["blade_edge_length"]))
+        c = self.cable
+        rho, beta = c["blade_tip_radius"], c["blade_wedge_angle"] / 2
+        h = dent * self._crown_nodes ** 2
+        h_t = rho * (1 - math.sin(beta))
+        width = np.where(h < h_t, 2 * np.sqrt(np.maximum(2 * rho * h - h * h, 0.0)),
+                         self.tip_width + 2 * (h - h_t) * self.tan_beta)
+        return float(2 * math.sqrt(2 * self.crown_curvature * dent) * np.sum(width * self._crown_nodes)
+                     * (math.pi / 2 / len(self._crown_nodes)))
 
-    def contact(self, x: float, history: CableHistory) -> Contact:
-        """The force at blade position x for the committed history, and the history as it would be
-        committed now (the yielding element takes the approach beyond its limit, compliance frozen)."""
+    def crown_compliance(self, area: float) -> float:
+        """Boussinesq's flat punch of the area, the tip's own square the least [m/N]."""
+        c = self.cable
+        return math.sqrt(math.pi) * (1 - c["nu_aluminium"] ** 2) / (
+            2 * c["E_aluminium"] * math.sqrt(max(area, self.tip_width ** 2)))
+
+    def kappa(self, x: float) -> float:
+        """The material multiplier at the blade position x (the unevenness of the depth x - gap)."""
         c = self.cable
         s = x - c["gap"]
         lam, seed = c["unevenness_wavelength"], c["seed"]
         n = (math.sin(2 * math.pi * s / lam + seed * GOLDEN_ANGLE)
              + math.sin(2 * math.pi * s / (lam / GOLDEN_RATIO) + seed * 2 * GOLDEN_ANGLE)
              + math.sin(2 * math.pi * s / (lam / GOLDEN_RATIO ** 2) + seed * 3 * GOLDEN_ANGLE)) / 3
-        kappa = c["stiffness_scale"] * (1 + c["unevenness_amplitude"] * n)
-        length, tan_beta = c["blade_edge_length"], math.tan(c["blade_wedge_angle"] / 2)
-        thickness = c["insulation_thickness"]
-        residue = self.residue(history)
-        width = self.tip_width + 2 * history.plastic_depth * tan_beta
-        width_conductor = width + residue + 2 * history.conductor_damage * tan_beta
-        compliance = (self.layer_compliance(residue, width, kappa * c["E_insulation"], c["nu_insulation"])
-                      + self.layer_compliance(c["aluminium_strand_diameter"], width_conductor, c["E_aluminium"],
-                                              c["nu_aluminium"]) + self.compliance_bend)
-        approach = s - history.cut_depth - history.plastic_depth - history.conductor_damage
-        f_trial = approach / compliance if approach > 0 else 0.0
-        cut, plastic, damage = history.cut_depth, history.plastic_depth, history.conductor_damage
-        p_cut = c["insulation_fracture_energy"] / (2 * self.insulation_flow_pressure * tan_beta)
-        limits = {"conductor": (self.conductor_flow_pressure * length * width_conductor,
-                                2 * self.conductor_flow_pressure * length * tan_beta)}
-        if residue > 0 and (not c["cutting"] or plastic < p_cut * (1 - 1e-12)):  # beyond p_cut only the cut runs
-            limits["insulation"] = (kappa * self.insulation_flow_pressure * length * width,
-                                    2 * kappa * self.insulation_flow_pressure * length * tan_beta)
-        if residue > 0 and c["cutting"]:
-            limits["cut"] = (kappa * length * (c["insulation_fracture_energy"] + self.insulation_flow_pressure * self.tip_width), 0.0)
-        # the lowest limit yields; on a tie the cut before the dent before the conductor
-        element = min(limits, key=lambda name: (limits[name][0], ("cut", "insulation", "conductor").index(name)))
-        limit, hardening = limits[element]
-        if f_trial < limit * (1 - 1e-9):
-            return Contact(f_trial, history)
-        excess = max(f_trial - limit, 0.0) * compliance
-        left = thickness - cut - plastic
-        if element == "insulation":
-            taken = min(excess / (1 + hardening * compliance), min(p_cut - plastic, left) if c["cutting"] else left)
-            plastic += taken
-        elif element == "cut":
-            taken = min(excess, left)
-            cut += taken
-        else:
-            taken = excess / (1 + hardening * compliance)
-            damage += taken
-        # the limit plus the hardening of what the element took: the elastic force left
-        return Contact(min(f_trial, limit + hardening * taken), CableHistory(cut, plastic, damage))
+        return c["stiffness_scale"] * (1 + c["unevenness_amplitude"] * n)
+
+    def contact_at_depth(self, depth: float, kappa: float, history: CableHistory) -> Contact:
+        """The force of the edge at `depth` (its middle below the original surface, net of bending; the
+        head at angle 0) for the committed history, and the history as it would be committed there:
+        each bin and crown takes the approach beyond its limit (its compliance frozen)."""
+        c = self.cable
+        if depth <= 0:
+            return Contact(0.0, history)
+        r_out = self.outer_radius
+        re = r_out - depth
+        half_lateral = min(math.sqrt(max(r_out ** 2 - re ** 2, 0.0)), c["blade_edge_length"] * math.cos(c["edge_tilt"]) / 2)
+        tan_clip = half_lateral / re
+        force, new_cut, new_dent = _ring_bins(re, tan_clip, kappa, self._offsets, self.bin_width, self.bin_metal_depth,
+                                              history.cut, history.dent, *self._ring_constants)
+        # the crowns of the outer strands under the edge
+        normal, lateral = self._normal, self._lateral
+        q = normal + self.r_s - re
+        if float(np.max(q - history.strand_dent)) <= 0:  # no crown under the edge
+            return Contact(force, CableHistory(new_cut, new_dent, history.strand_dent))
+        strand_dent = history.strand_dent.copy()
+        h_al = self.conductor_flow_pressure
+        for k in np.nonzero((q - history.strand_dent > 0) & (np.abs(lateral) <= tan_clip * re) & (normal > 0))[0]:
+            d0 = history.strand_dent[k]
+            area = self.crown_area(d0)
+            elastic = (q[k] - d0) / self.crown_compliance(area)
+            if elastic >= h_al * area * (1 - 1e-9):
+                def flow(dent_k, q_k=q[k]):
+                    a = self.crown_area(dent_k)
+                    return q_k - dent_k - self.crown_compliance(a) * h_al * a
+                strand_dent[k] = brentq(flow, d0, q[k], xtol=1e-16, rtol=1e-15) if flow(d0) > 0 else d0
+                force += h_al * self.crown_area(strand_dent[k])
+            else:
+                force += elastic
+        return Contact(force, CableHistory(new_cut, new_dent, strand_dent))
+
+    def contact(self, x: float, history: CableHistory) -> Contact:
+        """The force at blade position x, the cable's bending in series: a root of
+        f = F(x - gap - C_b f), by Brent's method (model.c: Newton)."""
+        kappa, depth0, cb = self.kappa(x), x - self.cable["gap"], self.compliance_bend
+        first = self.contact_at_depth(depth0, kappa, history)
+        if cb <= 0 or first.force <= 0:
+            return first
+        def residual(f):
+            return self.contact_at_depth(depth0 - cb * f, kappa, history).force - f
+
+        # (F is flat where every engaged bin cuts: then the root is the upper end)
+        f = first.force if residual(first.force) >= 0 else brentq(residual, 0.0, first.force, xtol=1e-13, rtol=1e-14)
+        return self.contact_at_depth(depth0 - cb * f, kappa, history)
 
     def residue(self, history: CableHistory) -> float:
-        """[m] insulation left under the blade; 0 below a picometre (cut through)."""
-        residue = self.cable["insulation_thickness"] - history.cut_depth - history.plastic_depth
-        return residue if residue > 1e-12 else 0.0
+        """[m] insulation left over the crowns' circle under the edge's middle (the bin at angle 0)."""
+        r = self.bin_thickness[0] - history.cut[0] - history.dent[0]
+        return float(r) if r > 1e-12 else 0.0
 
     # -- the coupled right-hand side --
 
@@ -205,8 +338,13 @@ class Plant:
         # the x -> f -> x loop through the axial chain (the contact can be stiffer than the chain: no
         # fixed-point iteration): a root of f = contact(x(f)), bracketed by 0 and the force at the
         # unloaded chain's position (widened while the unevenness, a function of x, lifts it)
+        # the edge's depth net of the cable's bending in the same root: f = F(x(f) - gap - C_b f)
+        def contact_with(f):
+            x_f = drive(f)[0]
+            return self.contact_at_depth(x_f - c["gap"] - self.compliance_bend * f, self.kappa(x_f), history)
+
         def residual(f):
-            return self.contact(drive(f)[0], history).force - f
+            return contact_with(f).force - f
 
         f_hi = residual(0.0)
         if f_hi > 0.0:
@@ -216,11 +354,10 @@ class Plant:
         else:
             f = 0.0
         x, alpha = drive(f)
-        contact = self.contact(x, history)
+        contact = contact_with(f)
         u_applied = min(max(u, -m["u_max"]), m["u_max"])
         di = (u_applied - m["R"] * i - m["k_emf"] * w) / m["L"]
-        dstrip = c["rotation_speed"] * c["pitch"] if self.residue(contact.history) <= c["residue_tolerance"] else 0.0
-        return x, v, contact, (di, w, alpha, dstrip)
+        return x, v, contact, (di, w, alpha, 0.0)  # no pull: the stripped length stays 0
 
 
 def simulate_closed_loop(plant: Plant, controller, stop: float, sample_period: float,
@@ -236,7 +373,7 @@ def simulate_closed_loop(plant: Plant, controller, stop: float, sample_period: f
     controller.initialize(0.0, stop, {})
     y = np.zeros(4)
     y[1] = plant.gear.get("x_start", 0.0) * plant.gear["ratio"] / plant.lever
-    history = CableHistory()
+    history = plant.fresh_history()
     rows = {key: np.zeros(n + 1) for key in ("time", "x", "v", "f", "u", "cut_depth", "i")}
     # the state's scales: current [A], angle [rad], speed [rad/s], length [m]
     atol = np.array([1e-9, 1e-9, 1e-7, 1e-13])
@@ -248,7 +385,7 @@ def simulate_closed_loop(plant: Plant, controller, stop: float, sample_period: f
         controller.evaluate(t)
         u = float(controller.output_values[0])
         for key, value in (("time", t), ("x", x), ("v", v), ("f", contact.force), ("u", u),
-                           ("cut_depth", contact.history.cut_depth), ("i", y[0])):
+                           ("cut_depth", contact.history.cut[0]), ("i", y[0])):
             rows[key][k] = value
         if k == n:
             break

@@ -95,6 +95,10 @@ class CutForceEstimate:
         """[N] the cut's force with the blade at x."""
         return self.per_chord * chord(self.outer_radius, x - self.surface)
 
+    def hold_at(self, x: float) -> None:
+        """:attr:`value` from now on the cut's force at x (a probe's thresholds stay put while it moves)."""
+        self._depth = x - self.surface
+
     @property
     def value(self) -> float:
         """[N] the cut's force at the blade's last depth (nan until known)."""
@@ -154,8 +158,6 @@ class StopSupervisor:
             return STOP_FEED
         if self.state == CUT:
             self._cut.update(x, force)  # while the force law cuts (not while probing or placing)
-        else:
-            self._cut._depth = x - self.surface  # the cut force of the probes: at the blade's depth
             if x < self.checkpoint or not self._cut.known:
                 return RUN_FORCE_LAW
             self.state = UNLOAD
@@ -165,6 +167,7 @@ class StopSupervisor:
             if self.inconclusive:  # the blind placement is the last word
                 self.state = DONE
                 return STOP_FEED
+            self._cut.hold_at(x)  # the next probe's cut force: at the depth the blade was placed to
             self.state = UNLOAD
         if self.state == UNLOAD:
             if force > self.probe_low * self.cut_force:

@@ -575,6 +575,8 @@ FwStatus model_check_parameters(ModelInstance *m) {
         return fw_invalid(m, "aluminium_strand_diameter", v->aluminium_strand_diameter, "must be smaller than the conductor's radius");
     if (!(v->eccentricity >= 0.0 && v->eccentricity <= v->insulation_thickness - 1e-5))
         return fw_invalid(m, "eccentricity", v->eccentricity, "must lie in [0, insulation_thickness - 1e-5] m: the conductor inside its insulation");
+    if (!(v->eccentricity < v->conductor_diameter / 2.0))
+        return fw_invalid(m, "eccentricity", v->eccentricity, "must be smaller than the conductor's radius");
     if (v->ring_bins < 36 || v->ring_bins > MAX_BINS)
         return fw_invalid(m, "ring_bins", (double)v->ring_bins, "must lie in [36, 720]");
     if (v->outer_strand_count < 3 || v->outer_strand_count > MAX_STRANDS)

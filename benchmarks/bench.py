@@ -28,6 +28,13 @@ results.json unless --no-merge, so that RESULTS.md stays whole):
 - openloop: the open-loop chain of the three plant FMUs (constant voltage, 13 s at 1 ms, Jacobi): our
   master against libcosim and a plain loop over FMPy's convenience setReal/doStep/getReal (in-process);
 - onefmu: one FMU (GearTrain) stepped by our slave against a native C loop over the same binary;
+- cable: the CablePlant FMU's own cost per macro step, the ring (this checkout) against the version before
+  it (built from git at BEFORE_RING), both fed the full operation's blade position, speed, head rotation
+  and pull as the ring's run had them (the earlier FMU has no pull: it strips while it rotates), in fresh
+  pinned processes, alternating: the FMI calls a macro step makes (doStep, the inputs' set, five output
+  evaluations as the gear-cable loop's passes ask) timed apart from the Python around them; and the closed
+  loop of the full operation timed the same way with the scenario as it is and without its release
+  condition (a delay instead: what the master's per-step condition check costs);
 - memory: peak memory of a 13 s run recording every variable and of a 1000-run sweep summary;
 - sweeps: throughput of the default scenario (2 s) with 1 and 2 local workers and a Dask LocalCluster.
 """
@@ -598,8 +605,141 @@ def sweep_run_task(task: dict) -> dict:
     return {"seconds": cosim.run(FULL_OPERATION, write_files=False).wall_time}
 
 
+# ---- the cable FMU before and after the ring ---------------------------------------------------------
+
+BEFORE_RING = "6c7213f"  # the last commit of the cable as one angle (README: "The ring")
+CABLE_PASSES = 5  # output evaluations per macro step: the gear-cable loop's passes (README, Benchmarks)
+
+
+def cable_inputs() -> dict:
+    """What the ring's cable received in the full operation, row k held over step k: x, v, the head's
+    rotation speed (from its angle) and the pull."""
+    frame = cosim.run(FULL_OPERATION, {"record.variables": ["cable.x", "cable.v", "cable.blade_angle",
+                                                            "cable.strip_state"]}, write_files=False).frame
+    angle = frame["cable.blade_angle"].to_numpy()
+    rotation = np.append(np.diff(angle) / (2 * np.pi * STEP), 0.0)
+    pulling = np.append(frame["cable.strip_state"].to_numpy()[1:] > 0, True)
+    return {"x": frame["cable.x"].to_numpy().tolist(), "v": frame["cable.v"].to_numpy().tolist(),
+            "rotation": rotation.tolist(), "pulling": pulling.astype(float).tolist()}
+
+
+def checkout_before_ring(workdir: Path) -> Path:
+    """The whole project as it was at BEFORE_RING (git archive), its FMUs built by its own cosim."""
+    tree = workdir / "before_ring"
+    tree.mkdir()
+    archive = subprocess.run(["git", "archive", BEFORE_RING], cwd=ROOT, capture_output=True, check=True)
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive.stdout, check=True)
+    subprocess.run([sys.executable, "-c", "from cosim.fmu_build import ensure_built; ensure_built()"], cwd=tree,
+                   env={**os.environ, "PYTHONPATH": str(tree)}, check=True, capture_output=True)
+    return tree
+
+
+LOOP_BEFORE = """import json, sys, cosim
+cosim.run("scenarios/full_operation.toml", write_files=False)
+print(json.dumps({"seconds": cosim.run("scenarios/full_operation.toml", write_files=False).wall_time}))"""
+
+
+def loop_before_ring(tree: Path) -> dict:
+    """[s] the closed loop of the full operation as the project had it at BEFORE_RING (its own scenario, its
+    own cosim), in a fresh process pinned to CORE."""
+    out = subprocess.run(["taskset", "-c", str(CORE), sys.executable, "-c", LOOP_BEFORE], cwd=tree, text=True,
+                         capture_output=True, env={**os.environ, "PYTHONPATH": str(tree)})
+    lines = out.stdout.strip().splitlines()
+    if out.returncode != 0 or not lines:
+        return {"error": f"exit {out.returncode}: {(out.stderr or out.stdout).strip()[-600:]}"}
+    return json.loads(lines[-1])
+
+
+def cable_fmu_task(task: dict) -> dict:
+    """[us] per macro step of one cable FMU fed the recorded inputs: the FMI calls alone, timed."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    inputs = json.loads(Path(task["inputs"]).read_text())
+    unzipped = extract(task["fmu"], tempfile.mkdtemp(prefix="bench-cable-"))
+    md = read_model_description(unzipped)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier="CablePlant", instanceName="cable")
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    ring = "stripping" in vr
+    clock, spent = time.perf_counter_ns, 0
+    x_v, f = [vr["x"], vr["v"]], [vr["f"]]
+    for k in range(len(inputs["x"]) - 1):
+        t0 = clock()
+        slave.setReal([vr["rotation_speed"]], [inputs["rotation"][k]])
+        if ring:
+            slave.setBoolean([vr["stripping"]], [inputs["pulling"][k] > 0.5])
+        slave.setReal(x_v, [inputs["x"][k], inputs["v"][k]])
+        for _ in range(CABLE_PASSES):
+            slave.getReal(f)
+        slave.doStep(k * STEP, STEP)
+        spent += clock() - t0
+    slave.terminate()
+    slave.freeInstance()
+    shutil.rmtree(unzipped, ignore_errors=True)
+    return {"us_per_step": spent / 1e3 / (len(inputs["x"]) - 1)}
+
+
+def cable_loop_task(task: dict) -> dict:
+    """[s] the closed loop of the full operation (its default recording), the release as the scenario has
+    it or, with task["delayed_release"], 4.6 s after the hold instead of on the cable's strip_state."""
+    scenario = FULL_OPERATION
+    if task.get("delayed_release"):
+        text = FULL_OPERATION.read_text().replace('when = "cable.strip_state >= 2"',
+                                                  'when = "controller.phase >= 2"\ndelay = 4.6')
+        scenario = Path(tempfile.mkdtemp(prefix="bench-release-")) / "full_operation.toml"
+        scenario.write_text(text)
+        shutil.copytree(FULL_OPERATION.parent, scenario.parent, dirs_exist_ok=True,
+                        ignore=shutil.ignore_patterns("full_operation.toml"))
+    result = cosim.run(scenario, write_files=False)
+    return {"seconds": result.wall_time}
+
+
+def cable_section() -> dict:
+    workdir = Path(tempfile.mkdtemp(prefix="bench-cable-"))
+    try:
+        try:
+            tree = checkout_before_ring(workdir)
+            before = next((tree / "fmus").glob("CablePlant.fmu"))
+        except (subprocess.CalledProcessError, OSError, StopIteration) as exc:
+            return {"unavailable": f"the project before the ring could not be checked out and built from git "
+                                   f"{BEFORE_RING}: {exc}"}
+        (ring,) = ensure_built(["CablePlant"])
+        inputs = workdir / "inputs.json"
+        inputs.write_text(json.dumps(cable_inputs()))
+        fmu_us = {"before the ring": [], "the ring": []}
+        loop_s = {"before the ring": [], "as the scenario has it": [], "release by a delay": []}
+        for repeat in range(REPEATS):
+            print(f"  cable repeat {repeat + 1}/{REPEATS}", file=sys.stderr)
+            for name, path in (("before the ring", before), ("the ring", ring)):
+                out = pinned({"section": "cable_fmu", "fmu": str(path), "inputs": str(inputs)})
+                if "error" in out:
+                    return {"error": out["error"]}
+                fmu_us[name].append(out["us_per_step"])
+            for name, delayed in (("before the ring", None), ("as the scenario has it", False),
+                                  ("release by a delay", True)):
+                out = loop_before_ring(tree) if delayed is None else pinned({"section": "cable_loop",
+                                                                             "delayed_release": delayed})
+                if "error" in out:
+                    return {"error": out["error"]}
+                loop_s[name].append(out["seconds"])
+        fmu = {k: statistics.median(v) for k, v in fmu_us.items()}
+        loop = {k: statistics.median(v) for k, v in loop_s.items()}
+        return {"fmu_us_per_step": fmu, "fmu_all_us": fmu_us, "ratio": fmu["the ring"] / fmu["before the ring"],
+                "closed_loop_s": loop, "closed_loop_all_s": loop_s, "before_ring_commit": BEFORE_RING,
+                "loop_ratio": loop["as the scenario has it"] / loop["before the ring"],
+                "loop_ratio_delayed_release": loop["release by a delay"] / loop["before the ring"],
+                "passes": CABLE_PASSES, "core": CORE, "repeats": REPEATS}
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+
+
 WORKER_TASKS = {"chain": lambda t: {"cosim": chain_cosim, "libcosim": chain_libcosim, "ecos": chain_ecos}[t["kind"]](t),
-                "closed": closed_cosim, "closed_split": closed_split_task, "sweep_run": sweep_run_task}
+                "closed": closed_cosim, "closed_split": closed_split_task, "sweep_run": sweep_run_task,
+                "cable_fmu": cable_fmu_task, "cable_loop": cable_loop_task}
 
 
 # ---- the older sections ------------------------------------------------------------------------------
@@ -651,7 +791,8 @@ def memory_section() -> dict:
 
 
 RESULT_KEYS = {"chain": "chain", "closed": "closed_loop_full_recording", "sweep": "sweep_full_operation",
-               "openloop": "open_loop", "onefmu": "one_fmu", "memory": "memory_mib", "sweeps": "sweep"}
+               "openloop": "open_loop", "onefmu": "one_fmu", "memory": "memory_mib", "sweeps": "sweep",
+               "cable": "cable_ring"}
 
 
 def main(argv=None) -> int:
@@ -692,7 +833,7 @@ def main(argv=None) -> int:
     paths = None
     if {"openloop", "onefmu"} & set(only):
         paths = dict(zip(("motor", "gear", "cable"), ensure_built(["ServoMotor", "GearTrain", "CablePlant"])))
-    elif {"closed", "sweep", "memory", "sweeps"} & set(only):
+    elif {"closed", "sweep", "memory", "sweeps", "cable"} & set(only):
         ensure_built()  # the plant FMUs the scenarios need, built outside every timing
     for section in only:
         print(f"{section}...", file=sys.stderr)
@@ -708,6 +849,8 @@ def main(argv=None) -> int:
             value = one_fmu_section(paths)
         elif section == "memory":
             value = memory_section()
+        elif section == "cable":
+            value = cable_section()
         else:
             value = sweep_throughput()
         results[RESULT_KEYS[section]] = value

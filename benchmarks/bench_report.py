@@ -10,7 +10,7 @@ STOP, STEP = 13.0, 1e-3  # [s] the closed loop and the open-loop chain
 N_STEPS = int(round(STOP / STEP))
 KERNELS = ("python", "compiled")  # the scenario key simulation.kernel; "python" is the interpreted loop
 OURS_CHAIN = {"python": "ours, python kernel (no recording)", "compiled": "ours, compiled kernel (no recording)"}
-SECTIONS = ("chain", "closed", "sweep", "openloop", "onefmu", "memory", "sweeps")
+SECTIONS = ("chain", "closed", "sweep", "openloop", "onefmu", "memory", "sweeps", "cable")
 
 
 CHAIN_TARGET_N = ("5", "10")
@@ -66,6 +66,16 @@ def targets(r: dict) -> list[dict]:
             rtf = cl["kernels"][kernel]["real_time_factor"]
             row.update(measured=f"{rtf:.1f}×", value=rtf, status="met" if rtf >= CLOSED_TARGET_RTF else "missed")
         rows.append(row)
+    cr = r.get("cable_ring")
+    row = {"target": "the cable's ring: the full operation's closed loop ≤ 1.5× its time before the ring", "key": ("cable",)}
+    if not cr:
+        row.update(measured="—", status="not measured")
+    elif "unavailable" in cr or "error" in cr:
+        row.update(measured="—", status="not available")
+    else:
+        row.update(measured=f"{cr['loop_ratio']:.2f}× ({cr['loop_ratio_delayed_release']:.2f}× released by a delay)",
+                   value=cr["loop_ratio"], status="met" if cr["loop_ratio"] <= 1.5 else "missed")
+    rows.append(row)
     sw = r.get("sweep_full_operation")
     row = {"target": f"sweep of the full operation, {sw['workers'] if sw else 2} workers: "
                      f"≥ {SWEEP_TARGET_RPM:.0f} runs per minute", "key": ("sweep",)}
@@ -98,6 +108,10 @@ def why_missed(r: dict, rows: list[dict]) -> list[str]:
     ch, cl, sw, sws = r.get("chain"), r.get("closed_loop_full_recording"), r.get("sweep_full_operation"), r.get("sweep")
     for row in rows:
         key = row["key"]
+        if row["status"] == "not available" and key[0] == "cable":
+            cr = r["cable_ring"]
+            out.append(f"- {row['target']}: not measured ({cr.get('unavailable') or cr.get('error')}).")
+            continue
         if row["status"] == "not available":
             reason = (ch or {}).get("unavailable", {}).get(OURS_CHAIN.get(key[1], ""), "") if key[0] == "chain" else \
                 (cl or {}).get("unavailable", {}).get(key[1], "")
@@ -187,6 +201,12 @@ def why_missed(r: dict, rows: list[dict]) -> list[str]:
             if one:
                 text += f", while GearTrain alone takes {one['native_us_per_step']:.1f} µs per step in a native loop"
             out.append(text + ".")
+        elif key[0] == "cable":
+            cr = r["cable_ring"]
+            out.append(f"- {row['target']}: {row['measured']}. The cable's own calls take {cr['ratio']:.2f}× the earlier "
+                       "cable's; released by a delay instead of the condition on the cable's strip_state the loop takes "
+                       f"{cr['loop_ratio_delayed_release']:.2f}×: the rest is the master's per-step check of a condition "
+                       "on an FMU's output, which hands every such step from the compiled kernel back to Python.")
         elif key[0] == "scaling":
             out.append(f"- {row['target']}: {row['measured']} on {r['machine']['cores']} cores.")
         elif key[0] == "dask":
@@ -295,6 +315,24 @@ def render(r: dict) -> str:
             for name, value in split.items():
                 lines.append(f"| {SPLIT_LABELS.get(name, name)} | {value:.1f} |")
         lines += _remarks(cl, unavailable=False)
+
+    cr = r.get("cable_ring")
+    if cr and "unavailable" not in cr and "error" not in cr:
+        f, lp = cr["fmu_us_per_step"], cr["closed_loop_s"]
+        lines += ["", f"## The cable's ring: CablePlant before the ring (git {cr['before_ring_commit']}) and now", "",
+                  f"Each in a fresh process pinned to core {cr['core']}, alternating; medians of {cr['repeats']}. The "
+                  f"FMU alone: the FMI calls of a macro step (the inputs' set, {cr['passes']} output evaluations as the "
+                  "gear-cable loop's passes ask, doStep; fmpy's per-call Python included on both sides), fed the "
+                  "ring's full operation. The closed loop: the full operation as each version's scenario has it "
+                  "(its default recording).", "",
+                  "| | µs per macro step (the cable's calls) | closed loop [s] |", "|---|---|---|",
+                  f"| before the ring | {f['before the ring']:.1f} | {lp['before the ring']:.3f} |",
+                  f"| the ring | {f['the ring']:.1f} | {lp['as the scenario has it']:.3f} |",
+                  f"| the ring, released by a delay (no condition on the cable) | | {lp['release by a delay']:.3f} |",
+                  "", f"The ring's cable costs {cr['ratio']:.2f}× the earlier one's calls; the closed loop takes "
+                  f"{cr['loop_ratio']:.2f}× (target 1.5×), {cr['loop_ratio_delayed_release']:.2f}× with the release "
+                  "by a delay: the rest is the master's check of a condition on an FMU's output at every macro step "
+                  "(the compiled kernel hands every such step back to Python)."]
 
     sw = r.get("sweep_full_operation")
     if sw:

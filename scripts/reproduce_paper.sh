@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Regenerates docs/paper/: the tables and figures shown in the README's "Reproducing the paper".
+# Regenerates docs/paper/ and docs/sweep/: the tables and figures shown in the README's "Reproducing the
+# paper" and "Sweeps".
 # Every number in docs/paper/ comes from this script's runs, with the controllers' equal-tuning
 # defaults (cosim/wirestripper/tuned_gains.toml; `cosim tune` regenerates those, ~6 minutes). `cosim compare` runs each comparison as a
 # sweep on a process pool of all cores (--workers/-j, or --dask, to choose otherwise).
@@ -22,4 +23,10 @@ cp results/paper/full_operation/comparison_force_supervisor.png "$out/full_opera
 cp results/paper/accuracy_vs_sigma/accuracy_vs_sigma.md results/paper/accuracy_vs_sigma/accuracy_vs_sigma.png "$out/"
 "$COSIM" run scenarios/full_operation.toml --plot -o results/paper/full_operation_run > "$out/full_operation_run.txt"
 cp results/paper/full_operation_run/position.png "$out/full_operation_position.png"
-echo "wrote $out/"
+# the insulation sweep of the README's "Sweeps": its overview figure and report
+mkdir -p docs/sweep
+"$COSIM" sweep scenarios/insulation_sweep.toml -q --overwrite -o results/insulation_sweep > /dev/null
+"$COSIM" report results/insulation_sweep > /dev/null
+cp results/insulation_sweep/report/overview__cable.insulation_thickness.png docs/sweep/overview.png
+cp results/insulation_sweep/report/report.md docs/sweep/report.md
+echo "wrote $out/ and docs/sweep/"

@@ -106,13 +106,13 @@ def test_constant_force_tracking_before_and_after_the_jump(block):
 def test_full_operation_cuts_through_and_retracts(block):
     """The depth stop holds the feed, the ring is cut through all around, the pull strips, the blade
     returns; the strands are dented only by a feed that overshoots the stop onto the crown under the blade
-    (measured: the B-spline wavelet network 19.8 um, the others 0)."""
+    (measured with the equal-tuning gains: 0-22.6 um, tests/test_controllers.py)."""
     frame = result("full_operation", block).frame
     last = frame.iloc[-1]
     assert last["controller.phase"] == 3.0  # retracted
     assert (frame["controller.phase"] == 2.0).any()  # the depth stop held the feed
     assert last["cable.residue_max"] < 50e-6 and last["cable.cut_through_fraction"] == 1.0  # through all around
-    assert last["cable.conductor_damage"] <= (30e-6 if block == "bspline_wavelet_adaptive" else 10e-6)
+    assert last["cable.conductor_damage"] <= 30e-6
     assert last["cable.strip_state"] == 2 and last["cable.stripped_length"] == pytest.approx(0.1, abs=1e-5)
     assert abs(last["gear.x"]) < 1e-4  # back at the start
 

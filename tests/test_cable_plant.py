@@ -401,10 +401,10 @@ def crown_force_reference(dent, rho=TIP_RADIUS, beta=WEDGE / 2, strand_radius=D_
     return H_AL * float(np.trapezoid(width, s))
 
 
-def press_crown(fmu_instance, dents):
+def press_crown(fmu_instance, dents, **params):
     """A short edge plunged through the insulation onto the crown under it (strand_phase 0: a crown at the
     head's angle) in 0.1 um steps: the crown's force when its dent passes each of `dents`."""
-    s = short_edge(fmu_instance)
+    s = short_edge(fmu_instance, **params)
     push(s, GAP + np.arange(10e-6, T_INS - 20e-6, 10e-6))
     found, x, last = {}, GAP + T_INS - 20e-6, None
     targets = list(dents)
@@ -423,15 +423,20 @@ def press_crown(fmu_instance, dents):
 def test_a_bare_crown_dents_at_forces_the_exact_geometry_gives(fmu_instance):
     """A straight edge meets the crown of a round outer strand over ~2 sqrt(2 r_s d) (0.33 mm at 10 um),
     not the edge's length: the force at a 2, 10 and 30 um dent within 20 % of the flow pressure over the
-    exact geometry's projected area (measured: within 1 %), and around or below the cut's force per mm."""
+    exact geometry's projected area, as the issue asks — measured within 0.5 %, so held to 1 % here, on
+    the laid strand and on a straight one (the lay lengthens the crown's curvature along the edge by
+    1 / cos^2: 3.4 % more force) — and around or below the cut's force per mm."""
     found, _ = press_crown(fmu_instance, (2e-6, 10e-6, 30e-6))
     for target, (dent, force, pressure) in found.items():
         reference = crown_force_reference(dent)
         print(f"dent {dent * 1e6:.2f} um: crown {force:.3f} N, exact geometry {reference:.3f} N")
-        assert force == pytest.approx(reference, rel=0.2), target
+        assert force == pytest.approx(reference, rel=0.01), target
         assert pressure == pytest.approx(H_AL, rel=1e-6)   # flowing: at the aluminium's flow pressure
     ten = found[10e-6][1]
     assert 1.5 < ten < 6.0   # a few newtons: below the cut's force over a few millimetres of edge
+    straight, _ = press_crown(fmu_instance, (10e-6,), lay_angle=0.0)
+    dent, force, _ = straight[10e-6]
+    assert force == pytest.approx(crown_force_reference(dent, lay=0.0), rel=0.01)
 
 
 def test_the_crown_reference_knows_its_limits():

@@ -111,7 +111,7 @@ def test_the_nominal_full_operation_cuts_the_ring_strips_and_dents_a_crown_at_th
     around, 100 mm stripped, released. The depth stop holds the feed 25 um short of the measured thickness
     by the encoder, but the drive's axial chain deflects under the chord's 60 N cut and the hold overshoots:
     the blade reaches the crown under it (the head's start angle) within the hold's first 10 ms and dents
-    it 18.8 um, beyond the 10 um limit; the ring cut and the pull add no dent (measured)."""
+    it 20.0 um, beyond the 10 um limit; the ring cut and the pull add no dent (measured)."""
     result = cosim.run(SCENARIOS / "full_operation.toml", {"record.variables": ["cable.*", "controller.phase", "gear.x"]},
                        write_files=False)
     m, frame = result.metrics, result.frame
@@ -143,9 +143,10 @@ def test_every_controller_runs_the_full_operation(controller, full_runs):
     holds while the head turns the ring cut, and the pull strips 100 mm; then it retracts. In the
     insulation the force never exceeds the cut's force per length over the engaged edge (times the
     cable's 5 % unevenness). The ring is cut through all around; the strands are dented only where the
-    blade reached a crown (measured on the nominal cable: 0 um for five controllers, 18.8 um for the RLS
-    impedance and 19.8 um for the B-spline wavelet network, whose faster feed overshoots the stop onto the
-    crown under the blade: those two fail the 10 um limit)."""
+    blade reached a crown, a feed that overshoots the stop onto the crown under the blade (measured on the
+    nominal cable with the equal-tuning gains: 0 um for the general impedance and the sliding mode, 2.6 um
+    the RBF network, 9.7 um fuzzy PID, 12.0 um PID, 20.0 um the RLS impedance, 22.6 um the B-spline wavelet
+    network: the last three fail the 10 um limit)."""
     result = full_runs[controller]
     frame, m = result.frame, result.metrics
     assert result.ok and frame.index[-1] == 13.0

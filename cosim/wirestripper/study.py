@@ -80,7 +80,7 @@ THICKNESS_MEASUREMENT_STD = thickness_measurement_std()  # [m] 168 um
 # first contact counts at 5 noise standard deviations (a 0.5 N threshold under 0.2 N of noise fires in the air)
 LOAD_CELL = {"sensor_noise": 0.2, "quantization": 0.015, "contact_force": 1.0}
 TABLE_METRICS = ["efficiency_m_per_min", "stability_score", "force_rmse_N", "rise_time_s", "jump_rmse_N",
-                 "conductor_damage_m", "residue_m", "operation_time_s"]
+                 "conductor_damage_m", "residue_m", "residue_max_m", "operation_time_s"]
 
 
 def controller_names() -> list[str]:
@@ -309,7 +309,8 @@ def summarise(runs: pd.DataFrame) -> pd.DataFrame:
         "rise_time_s": table.rise_time_s,
         "jump_rmse_N": table.jump_rmse_N,
         "conductor_damage_um": 1e6 * table.conductor_damage_m,
-        "residue_um": 1e6 * table.residue_m,
+        # the ring's largest residue where the cable reports its ring, else the residue at the blade's angle
+        "residue_um": 1e6 * (table.residue_max_m if "residue_max_m" in table else table.residue_m),
         "operation_time_s": table.operation_time_s,
         "wilcoxon_p_rmse_vs_rls": table[f"force_rmse_N_p_vs_{reference}"],
     })
@@ -322,10 +323,11 @@ def _number(value, fmt: str) -> str:
 def format_table(table: pd.DataFrame) -> str:
     """Markdown table in the layout of the paper's Table 2, with the metrics that measure the
     controller (cosim/wirestripper/metrics.py): the force RMSE once the contact rise is over and
-    outside the window after a jump, the rise time, and the residue."""
+    outside the window after a jump, the rise time, the ring's largest residue and the worst strand's dent
+    (means over the runs)."""
     lines = ["| controller | accuracy % (95 % CI) | efficiency m/min | stability (0–10) | force RMSE N (runs that "
-             "reached f_r) | rise s | residue um | p (RMSE vs RLS) | failed runs |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "reached f_r) | rise s | residue um | dent um | p (RMSE vs RLS) | failed runs |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for _, r in table.iterrows():
         accuracy = "—" if math.isnan(r.accuracy_pct) else (
             f"{r.accuracy_pct:.1f} ({r.accuracy_ci95_low_pct:.1f}–{r.accuracy_ci95_high_pct:.1f})")
@@ -335,8 +337,9 @@ def format_table(table: pd.DataFrame) -> str:
         if r.reached_reference < r.attempts - r.failed_runs:  # a mean over fewer runs: say over how many
             rmse += f" ({r.reached_reference}/{r.attempts - r.failed_runs})" if r.reached_reference else ""
         residue = "—" if math.isnan(r.accuracy_pct) else _number(r.residue_um, ".0f")  # a cut only
+        dent = "—" if math.isnan(r.accuracy_pct) else _number(r.conductor_damage_um, ".1f")
         lines.append(f"| {r.controller} | {accuracy} | {efficiency} | {_number(r.stability_score, '.2f')} | "
-                     f"{rmse} | {_number(r.rise_time_s, '.3f')} | {residue} | "
+                     f"{rmse} | {_number(r.rise_time_s, '.3f')} | {residue} | {dent} | "
                      f"{_number(r.wilcoxon_p_rmse_vs_rls, '.3g')} | {r.failed_runs} |")
     return "\n".join(lines)
 

@@ -90,9 +90,9 @@ def test_a_structure_is_read_and_checked_without_instantiating_anything(monkeypa
     structure = cosim.load(FULL_OPERATION, {"simulation.stop": 9.0})
     assert structure.n_steps == 9000 and structure.settings.step == 1e-3
     assert [(ev.condition.text, ev.delay, ev.component, ev.variable) for ev in structure.events] == [
-        ("controller.phase >= 2", 0.0, "cable", "rotation_speed"), ("controller.phase >= 2", 4.0, "cable", "rotation_speed"),
-        ("controller.phase >= 2", 4.0, "controller", "retract")]
-    assert "controller.phase" in structure.recorded  # what a condition reads is recorded
+        ("controller.phase >= 2", 0.0, "cable", "rotation_speed"), ("controller.phase >= 2", 0.6, "cable", "rotation_speed"),
+        ("controller.phase >= 2", 0.6, "cable", "stripping"), ("cable.strip_state >= 2", 0.0, "controller", "retract")]
+    assert {"controller.phase", "cable.strip_state"} <= set(structure.recorded)  # what a condition reads is recorded
     variables = structure.variables().set_index(["component", "variable"])
     thickness = variables.loc[("cable", "insulation_thickness")]
     assert thickness.unit == "m" and thickness.start == 3.3e-3 and thickness.causality == "parameter"

@@ -686,16 +686,16 @@ def cable_fmu_task(task: dict) -> dict:
 def cable_loop_task(task: dict) -> dict:
     """[s] the closed loop of the full operation (its default recording), the release as the scenario has
     it or, with task["delayed_release"], 4.6 s after the hold instead of on the cable's strip_state."""
-    scenario = FULL_OPERATION
-    if task.get("delayed_release"):
-        text = FULL_OPERATION.read_text().replace('when = "cable.strip_state >= 2"',
-                                                  'when = "controller.phase >= 2"\ndelay = 4.6')
-        scenario = Path(tempfile.mkdtemp(prefix="bench-release-")) / "full_operation.toml"
-        scenario.write_text(text)
-        shutil.copytree(FULL_OPERATION.parent, scenario.parent, dirs_exist_ok=True,
-                        ignore=shutil.ignore_patterns("full_operation.toml"))
-    result = cosim.run(scenario, write_files=False)
-    return {"seconds": result.wall_time}
+    if not task.get("delayed_release"):
+        return {"seconds": cosim.run(FULL_OPERATION, write_files=False).wall_time}
+    folder = Path(tempfile.mkdtemp(prefix="bench-release-"))  # (the scenario names its FMUs by model name)
+    try:
+        scenario = folder / "full_operation.toml"
+        scenario.write_text(FULL_OPERATION.read_text().replace('when = "cable.strip_state >= 2"',
+                                                               'when = "controller.phase >= 2"\ndelay = 4.6'))
+        return {"seconds": cosim.run(scenario, write_files=False).wall_time}
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def cable_section() -> dict:

@@ -172,7 +172,7 @@ def on_linear_spring(scenario_text: str) -> str:
 
 def hand_set(controller: str, component: str = "controller") -> dict:
     """Overrides that give `controller` its hand-set gains (its source's defaults, designed on the 5e4
-    N/m spring of DESIGN.md) instead of the equal tuning's (tuned on the physical cable, some twenty
+    N/m spring of docs/design.md) instead of the equal tuning's (tuned on the physical cable, some twenty
     times stiffer): for the control laws' own claims on the linear spring."""
     from cosim.wirestripper.tuning import hand_defaults
 

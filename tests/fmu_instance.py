@@ -11,7 +11,7 @@ What it takes care of:
 - its own logger callback, referenced by the instance for its whole life, that stores every message
   as ``(status, message)`` in :attr:`FMUInstance.messages`. Never fmpy's ``simulate_fmu(logger=...)``:
   it installs a process-wide native proxy that keeps pointing at the callback after it is freed
-  (DESIGN.md, "Known toolchain facts");
+  (docs/design.md, "Known toolchain facts");
 - the instance's state, followed from the return status of every FMI call (also the ones a test
   makes on :attr:`FMUInstance.slave` directly): :meth:`close` calls fmi2Terminate only in step mode
   and not after an error (FMI 2.0 forbids it in the error state), then fmi2FreeInstance exactly once

@@ -218,7 +218,7 @@ def test_test_models_build_into_their_own_folder_and_validate(test_fmus):
 class _Slave:
     """One test FMU instantiated by hand with fmpy's FMU2Slave and called through its raw FMI
     functions with preallocated ctypes arrays. The logger is our own callback, alive for the
-    instance's whole life (see DESIGN.md, "Known toolchain facts")."""
+    instance's whole life (see docs/design.md, "Known toolchain facts")."""
 
     def __init__(self, path: str, unzipdir, messages: list[str]):
         md = read_model_description(path)

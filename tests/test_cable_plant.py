@@ -24,7 +24,7 @@ from fmpy.fmi2 import fmi2Error
 from conftest import fmu
 from modelica import max_relative_error, simulate_modelica
 
-# geometry: DESIGN.md row "conductor ACSR 150/20 (paper Table 1)"; materials and blade: variables.toml
+# geometry: docs/design.md row "conductor ACSR 150/20 (paper Table 1)"; materials and blade: variables.toml
 T_INS, GAP, D_COND, D_CORE = 3.3e-3, 1e-3, 16.6e-3, 5.56e-3
 D_STEEL, D_AL, E_STEEL, E_AL, E_INS = 1.85e-3, 2.78e-3, 200e9, 62e9, 0.25e9
 NU_INS, NU_AL = 0.46, 0.33

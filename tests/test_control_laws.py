@@ -486,7 +486,7 @@ def test_the_stiffness_updates_only_with_excitation():
 
 
 def test_the_impedance_filter_holds_while_the_voltage_saturates_its_way():
-    """The guard of DESIGN.md: while the position loop's voltage is at its limit in the direction the
+    """The guard of docs/design.md: while the position loop's voltage is at its limit in the direction the
     filter's correction moves, the filter does not integrate (no wind-up through the filter); once
     the loop leaves the limit it integrates again."""
     driven = Driven("general_impedance")

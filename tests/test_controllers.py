@@ -1,4 +1,4 @@
-"""Force controllers co-simulated with the drive: the control laws' own claims (DESIGN.md's formulas)
+"""Force controllers co-simulated with the drive: the control laws' own claims (docs/design.md's formulas)
 on the environment they assume — a linear spring behind the cable's surface (the UnilateralSpring test
 model in place of the CablePlant) — and the full operation on the physical cable. Checked against the
 formulas and the environment's own stiffness output, never against stored numbers."""
@@ -70,7 +70,7 @@ def test_rls_estimate_converges_to_the_stiffness_the_encoder_sees(jump_runs):
 
 
 def test_general_impedance_keeps_the_steady_error_of_the_formula(jump_runs):
-    """(f − f_r)/f_r = k/(k + k_env) · (k_env/k̂_env − 1), DESIGN.md."""
+    """(f − f_r)/f_r = k/(k + k_env) · (k_env/k̂_env − 1), docs/design.md."""
     run = jump_runs["general_impedance"]
     frame = run.frame
     f_ref, k_hat = 20.0, 5e4  # f_r of the scenario; k_env_initial as set

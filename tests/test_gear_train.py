@@ -1,4 +1,4 @@
-"""GearTrain FMU against its Modelica specification (rumoca), analytic results and DESIGN.md's
+"""GearTrain FMU against its Modelica specification (rumoca), analytic results and docs/design.md's
 sanity numbers, for both mesh models (1 = quasi-static, 2 = compliant)."""
 
 import math
@@ -12,7 +12,7 @@ from fmpy.validation import validate_fmu
 from conftest import fmu
 from modelica import max_relative_error, simulate_modelica
 
-# DESIGN.md "Plant parameters", computed here independently of the model
+# docs/design.md "Plant parameters", computed here independently of the model
 J_MOTOR, B_MOTOR = 1.03e-6, 2e-7                  # motor row (rotor)
 RATIO, R_B1, K_MESH, ZETA = 10.0, 5e-3, 1e8, 0.07  # spur gear pair
 ETA_G, J_GEAR, BACKLASH = 0.98, 2e-5, 5e-5
@@ -127,10 +127,10 @@ def test_calculated_parameters_match_design_numbers():
     m_eq = 1.0 / (R_B1**2 / J_MOTOR + (RATIO * R_B1) ** 2 / J_GT)
     assert res["J_eq"][-1] == pytest.approx(J_EQ, rel=1e-12)
     assert res["reflected_inertia"][-1] == pytest.approx(J_EQ * (RATIO / L) ** 2, rel=1e-12)
-    assert res["reflected_inertia"][-1] == pytest.approx(1200.0, rel=0.02)  # DESIGN.md: about 1200 kg
+    assert res["reflected_inertia"][-1] == pytest.approx(1200.0, rel=0.02)  # docs/design.md: about 1200 kg
     assert res["m_eq"][-1] == pytest.approx(m_eq, rel=1e-12)
     assert res["c_mesh"][-1] == pytest.approx(2 * ZETA * math.sqrt(K_MESH * m_eq), rel=1e-12)
-    assert res["mesh_frequency"][-1] == pytest.approx(19e3, rel=0.05)  # DESIGN.md: near 19 kHz
+    assert res["mesh_frequency"][-1] == pytest.approx(19e3, rel=0.05)  # docs/design.md: near 19 kHz
 
 
 def _free_run_constants(b_motor, model):
@@ -211,7 +211,7 @@ def test_end_stop_holds_the_blade_near_the_travel_end(fmu_instance, model):
 
 
 def test_servo_motor_at_12_V_gives_design_speed_and_stall_force(fmu_instance):
-    """DESIGN.md sanity numbers with the ServoMotor at 12 V: no-load blade speed 16.3 mm/s, stall
+    """docs/design.md sanity numbers with the ServoMotor at 12 V: no-load blade speed 16.3 mm/s, stall
     force ~1390 N. The self-locking screw holds whatever force it reached, and the regularised friction
     lets the force creep on above the stall value once v ~ v_reg; so the stall force is read when the
     blade, slowed by a wall, has come (almost) to rest: v < 50 um/s = 10 v_reg."""

@@ -133,7 +133,7 @@ def test_an_override_outside_the_declared_range_instantiates_nothing(monkeypatch
 
 # ---- an explicit solver's stability limit is refused by the FMU ------------------------------------
 
-R, L = 2.18, 0.238e-3  # the motor's datasheet numbers (DESIGN.md motor row)
+R, L = 2.18, 0.238e-3  # the motor's datasheet numbers (docs/design.md motor row)
 RK4_REAL_LIMIT = 2.785293563405282  # where |1 + z + z^2/2 + z^3/6 + z^4/24| = 1 on the negative real axis
 
 

@@ -7,7 +7,7 @@ from fmpy import simulate_fmu
 from conftest import fmu
 from modelica import max_relative_error, simulate_modelica
 
-R, L, K_T, K_EMF = 2.18, 0.238e-3, 23.4e-3, 23.4e-3  # DESIGN.md motor row
+R, L, K_T, K_EMF = 2.18, 0.238e-3, 23.4e-3, 23.4e-3  # docs/design.md motor row
 
 
 def harness(u_in: float, w_in: float) -> str:
@@ -37,7 +37,7 @@ def test_steady_state_is_analytic(u_in, w_in):
 
 # ---- the exact step (solver_method 3, the default) ------------------------------------------------------
 
-U_MAX = 12.0  # DESIGN.md motor row
+U_MAX = 12.0  # docs/design.md motor row
 
 
 def varying_inputs(n: int, seed: int = 14):

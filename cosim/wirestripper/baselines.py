@@ -1,9 +1,9 @@
-"""Baseline force controllers of the paper's Table 2 (DESIGN.md "Controller"), as Python blocks.
+"""Baseline force controllers of the paper's Table 2 (docs/design.md "Controller"), as Python blocks.
 
 Every baseline subclasses :class:`cosim.wirestripper.controllers.ForceController`, which supplies the sensor model
 (seeded noise, quantization, filter), the sample period, the phases (approach, force control, hold,
 retract), the depth stop and the voltage limit; a baseline only writes the force law
-``u = force_law(f)`` used in the force-control phase. The sign convention is DESIGN.md's: x positive
+``u = force_law(f)`` used in the force-control phase. The sign convention is docs/design.md's: x positive
 into the cable, f >= 0 compressive, the force error e = f_r − f (e > 0: push harder, u > 0).
 
 | block | law | what adapts online |
@@ -15,7 +15,7 @@ into the cable, f >= 0 compressive, the force error e = f_r − f (e > 0: push h
 | ``log_sliding_mode`` | s = e + λ∫e, u = u_eq + K sat(s/φ) ln(1 + abs(s)/φ) | the switching gain K |
 
 None loads pretrained weights: networks start from zero weights, adapted gains from their nominal
-values. Defaults are tuned (by hand, DESIGN.md's rule: only the controller's own parameters, the
+values. Defaults are tuned (by hand, docs/design.md's rule: only the controller's own parameters, the
 plant stays fixed) on ``scenarios/constant_force_stiffness_jump.toml`` and checked on the sine, ramp
 and full-operation scenarios. The design model, shared by all of them (the drive as a heavily damped
 velocity actuator, ServoMotor + GearTrain defaults): blade speed ẋ ≈ b_v u − f/d with

@@ -12,9 +12,9 @@ controller honours:
   detected, and *retract* when the tunable parameter ``retract`` is set to 1 (the screw is reversed
   and the blade returns to ``retract_position``);
 - the voltage limit ``u_limit`` and an inner PID position loop with anti-windup for those controllers
-  that command a position (impedance control: DESIGN.md "Controller").
+  that command a position (impedance control: docs/design.md "Controller").
 
-The sign convention is DESIGN.md's: x positive into the cable, f >= 0 compressive.
+The sign convention is docs/design.md's: x positive into the cable, f >= 0 compressive.
 The RLS-impedance controller and the general (fixed-parameter) impedance controller are here; the
 other baselines of the paper's Table 2 are in :mod:`cosim.wirestripper.baselines`; the plain
 position-controlled feed :class:`PositionFeed` is here too.
@@ -73,14 +73,14 @@ class PositionFeed(PythonBlock):
     """Position-controlled radial feed: the blade reference moves from its start at `feed_speed`
     to `target_position` (after `start_delay`) and a PID loop turns the position error into the motor
     voltage, clamped to ±u_limit with conditional-integration anti-windup. No force control: the
-    plain feed the force controllers are compared against. Gains: DESIGN.md's prototype PID."""
+    plain feed the force controllers are compared against. Gains: docs/design.md's prototype PID."""
 
     VARIABLES = [
         parameter("feed_speed", 2e-3, "m/s", "speed of the position reference", min=0.0),
         parameter("target_position", 1.5e-3, "m", "final blade position (blade starts at 0; surface at 1 mm)"),
         parameter("start_delay", 0.0, "s", "time before the reference starts to move", min=0.0),
-        parameter("kp", 1e5, "V/m", "proportional gain (DESIGN.md prototype)", min=0.0),
-        parameter("ki", 1e6, "V/(m.s)", "integral gain (DESIGN.md prototype)", min=0.0),
+        parameter("kp", 1e5, "V/m", "proportional gain (docs/design.md prototype)", min=0.0),
+        parameter("ki", 1e6, "V/(m.s)", "integral gain (docs/design.md prototype)", min=0.0),
         parameter("kd", 0.0, "V.s/m", "derivative gain", min=0.0),
         parameter("u_limit", 12.0, "V", "voltage limit (the motor's supply)", min=0.0),
         input_("x", "m", "measured blade position"),
@@ -122,11 +122,11 @@ class ForceController(PythonBlock):
         parameter("sensor_filter_tau", 0.0, "s", "time constant of the first-order sensor filter; 0 = none",
                   min=0.0),
         parameter("approach_speed", 2e-3, "m/s", "blade speed limit before contact (a full-speed impact "
-                  "overshoots by up to ~280 N, DESIGN.md)", min=0.0),
+                  "overshoots by up to ~280 N, docs/design.md)", min=0.0),
         parameter("contact_force", 0.5, "N", "measured force that counts as first contact: low, since the "
                   "surface located there (x − f/k_env_initial) is off by f/k_insulation − f/k_env_initial", min=0.0),
-        parameter("kp_position", 1e5, "V/m", "inner position loop: proportional gain (DESIGN.md prototype)"),
-        parameter("ki_position", 1e6, "V/(m.s)", "inner position loop: integral gain (DESIGN.md prototype)"),
+        parameter("kp_position", 1e5, "V/m", "inner position loop: proportional gain (docs/design.md prototype)"),
+        parameter("ki_position", 1e6, "V/(m.s)", "inner position loop: integral gain (docs/design.md prototype)"),
         parameter("kd_position", 0.0, "V.s/m", "inner position loop: derivative gain"),
         parameter("retract", 0.0, "1", "set to 1 (an event) to reverse the screw and return the blade",
                   variability="tunable"),
@@ -330,7 +330,7 @@ class ForceController(PythonBlock):
 
 
 class ImpedanceController(ForceController):
-    """Impedance (admittance) control over the stiff position servo, paper Eq. 2-3, 10 and DESIGN.md:
+    """Impedance (admittance) control over the stiff position servo, paper Eq. 2-3, 10 and docs/design.md:
 
         m ë_f + b ė_f + k e_f = f_r − f   (e_f = x_f, the position correction)
         x_r = f_r / k̂_env + x̂_e            (paper Eq. 10)
@@ -349,13 +349,13 @@ class ImpedanceController(ForceController):
     the insulation also on conductor-like stiffness. Its conductor detection (``detect_conductor``)
     compares the force with the identified threshold f̂_yield (:meth:`identified_cut_force`).
     With ``identify`` = 0 (the general impedance controller) k̂_env and x_e stay fixed and the steady
-    force error is f − f_r = f_r k/(k + k_env)(k_env/k̂_env − 1) (DESIGN.md).
+    force error is f − f_r = f_r k/(k + k_env)(k_env/k̂_env − 1) (docs/design.md).
     """
 
     VARIABLES = [
-        parameter("m_impedance", 20.0, "kg", "impedance mass m (DESIGN.md prototype)", min=0.0),
-        parameter("b_impedance", 1.25e4, "N.s/m", "impedance damping b (DESIGN.md prototype)", min=0.0),
-        parameter("k_impedance", 1e4, "N/m", "impedance stiffness k (DESIGN.md prototype)", min=0.0),
+        parameter("m_impedance", 20.0, "kg", "impedance mass m (docs/design.md prototype)", min=0.0),
+        parameter("b_impedance", 1.25e4, "N.s/m", "impedance damping b (docs/design.md prototype)", min=0.0),
+        parameter("k_impedance", 1e4, "N/m", "impedance stiffness k (docs/design.md prototype)", min=0.0),
         parameter("surface_position", 1e-3, "m", "general impedance: the fixed environment rest position x_e"),
         parameter("identify", 1.0, "1", "1: identify the environment online by RLS; 0: general impedance (fixed)"),
         parameter("schedule_gains", 1.0, "1", "1: scale m, b, k with k̂_env / k_env_initial"),
@@ -365,7 +365,7 @@ class ImpedanceController(ForceController):
         parameter("identification_period", 5e-3, "s", "RLS updates on the means of x and f over this period "
                   "(the paper's sampling-period average)", min=0.0),
         parameter("p_initial", 1e12, "1/m2", "initial RLS covariance of k̂_env, normalised by the noise "
-                  "(regressor Δx in m; DESIGN.md prototype)", min=0.0),
+                  "(regressor Δx in m; docs/design.md prototype)", min=0.0),
         parameter("p_rest_initial", 1e6, "1", "initial covariance of the rest position x̂_e, in samples⁻¹ (≫ 1: no prior)", min=0.0),
         parameter("p_yield_initial", 1e4, "N2", "initial covariance of the threshold f̂_yield", min=0.0),
         parameter("memory", 1000.0, "1", "N0 of the variance-driven forgetting: λ = 1 − r/N0 while the error "
@@ -389,7 +389,7 @@ class ImpedanceController(ForceController):
         parameter("restart_tolerance", 0.05, "1", "identification resumes when the mean force over restart_window "
                   "leaves f_r by this fraction of it", min=0.0),
         parameter("restart_window", 0.02, "s", "window of the restart test", min=0.0),
-        parameter("k_env_min", 1e4, "N/m", "lower bound of the k̂_env the impedance uses (DESIGN.md insulation range)",
+        parameter("k_env_min", 1e4, "N/m", "lower bound of the k̂_env the impedance uses (docs/design.md insulation range)",
                   min=0.0),
         parameter("k_env_max", 2e7, "N/m", "upper bound of the k̂_env the impedance uses (above the conductor range)",
                   min=0.0),

@@ -8,8 +8,8 @@ Each trial draws one cable (the same for every controller), parameter by paramet
 
 | parameter | distribution | source |
 |---|---|---|
-| insulation_thickness | uniform 2.5–3.4 mm | DESIGN.md range (thin / normal 10 kV) |
-| E_insulation | uniform 0.1–0.4 GPa | DESIGN.md row "cable bending (paper Eq. 9)": XLPE modulus |
+| insulation_thickness | uniform 2.5–3.4 mm | docs/design.md range (thin / normal 10 kV) |
+| E_insulation | uniform 0.1–0.4 GPa | docs/design.md row "cable bending (paper Eq. 9)": XLPE modulus |
 | insulation_yield_stress | uniform 8–12 MPa | LDPE-based XLPE at 23 °C (CablePlant variables.toml) |
 | insulation_fracture_energy | uniform 1–2 kJ/m² | Gent & Wang 1996: LDPE 1, crosslinked HDPE 2 kJ/m² |
 | unevenness_amplitude | uniform 0–0.1 | chosen |

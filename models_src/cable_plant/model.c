@@ -263,6 +263,16 @@ static Edge edge_at(const ModelVariables *v, double delta, double kappa) {
     return g;
 }
 
+/* A bin's elastic compliances per unit length [m2/N] at the residue to the metal and the dent: the
+ * insulation's at unit material multiplier (it scales as 1 / kappa) and the strands' under the residue's
+ * 2:1 spread. */
+static void bin_compliances(const ModelVariables *v, double residue, double dent, double tan_b, double *insulation,
+                            double *metal) {
+    const double width = v->tip_width + 2.0 * dent * tan_b;
+    *insulation = layer_compliance(residue, width, v->E_insulation, v->nu_insulation);
+    *metal = layer_compliance(v->aluminium_strand_diameter, width + residue, v->E_aluminium, v->nu_aluminium);
+}
+
 /* The pending history and the load of bin i (insulation only); returns the bin's force [N]. */
 static double bin_load(const ModelVariables *v, const Edge *g, int i, double *stiffness, double *engaged,
                        double *cut_out, double *dent_out) {
@@ -296,9 +306,9 @@ static double bin_load(const ModelVariables *v, const Edge *g, int i, double *st
         room = (v->pitch > 0.0 ? v->bin_thickness[i] + valley_depth(v, i, g->crown_offset) : v->bin_metal_depth[i]) - cut - dent;
         if (room <= RESIDUE_THROUGH) return 0.0;   /* through to the metal: the crowns bear the edge */
         if (v->pitch > 0.0) {   /* a helix: the crowns under the bin turn with the axial advance */
-            const double w = v->tip_width + 2.0 * dent * tb;
-            compliance = layer_compliance(room, w, v->E_insulation, v->nu_insulation) / kappa +
-                         layer_compliance(v->aluminium_strand_diameter, w + room, v->E_aluminium, v->nu_aluminium);
+            double insulation, metal;
+            bin_compliances(v, room, dent, tb, &insulation, &metal);
+            compliance = insulation / kappa + metal;
         } else {                /* a ring: the compliance follows the history alone (cached) */
             compliance = v->bin_compliance_insulation[i] / kappa + v->bin_compliance_metal[i];
         }
@@ -369,10 +379,8 @@ static double strand_load(const ModelVariables *v, const Edge *g, int k, double 
 
 
 static void refresh_bin(ModelVariables *v, int i, double crown_offset) {
-    const double tb = tan_beta(v), width = v->tip_width + 2.0 * v->bin_dent[i] * tb;
     const double residue = fmax(v->bin_thickness[i] + valley_depth(v, i, crown_offset) - v->bin_cut[i] - v->bin_dent[i], 0.0);
-    v->bin_compliance_insulation[i] = layer_compliance(residue, width, v->E_insulation, v->nu_insulation);
-    v->bin_compliance_metal[i] = layer_compliance(v->aluminium_strand_diameter, width + residue, v->E_aluminium, v->nu_aluminium);
+    bin_compliances(v, residue, v->bin_dent[i], tan_beta(v), &v->bin_compliance_insulation[i], &v->bin_compliance_metal[i]);
 }
 
 static void refresh_strand(ModelVariables *v, int k) {

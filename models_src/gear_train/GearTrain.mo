@@ -1,15 +1,15 @@
 model GearTrain
   "Motor rotor, spur gear pair (quasi-static or compliant mesh), self-locking lead screw Tr8x2, blade carriage with end stops"
   // Specification of the GearTrain FMU: model.c implements the same equations (checked by rumoca in
-  // tests/test_gear_train.py). Defaults: DESIGN.md "Plant parameters".
-  // Sign conventions (DESIGN.md FMU contract): x, v positive into the cable; f >= 0 compressive,
+  // tests/test_gear_train.py). Defaults: docs/design.md "Plant parameters".
+  // Sign conventions (docs/design.md FMU contract): x, v positive into the cable; f >= 0 compressive,
   // pushing the blade back; mesh_force > 0 when the pinion drives the gear.
   constant Real pi = 3.14159265358979323846;
 
-  // ---- motor rotor: DESIGN.md motor row (Maxon RE 25 118743 datasheet) --------------------------
+  // ---- motor rotor: docs/design.md motor row (Maxon RE 25 118743 datasheet) --------------------------
   parameter Real J_motor(unit = "kg.m2") = 1.03e-6 "rotor inertia";
   parameter Real b_motor(unit = "N.m.s/rad") = 2e-7 "rotor viscous friction";
-  // ---- spur gear pair: DESIGN.md row (ISO 6336-1 typical values; gear-dynamics literature) ------
+  // ---- spur gear pair: docs/design.md row (ISO 6336-1 typical values; gear-dynamics literature) ------
   parameter Integer mesh_model = 1 "1 = quasi-static (rigid chain + transmission error), 2 = compliant";
   parameter Real ratio(unit = "1") = 10 "gear ratio: motor speed / gear speed";
   parameter Integer z_pinion = 20 "pinion teeth: the mesh stiffness varies at z_pinion phi";
@@ -21,12 +21,12 @@ model GearTrain
   parameter Real eta_gear(unit = "1") = 0.98 "gear efficiency (load-dependent loss)";
   parameter Real J_gear(unit = "kg.m2") = 2e-5 "output gear + screw inertia";
   parameter Real F_backlash_reg(unit = "N") = 1 "quasi-static mesh: regularisation force of the backlash side switch (chosen)";
-  // ---- lead screw Tr8x2: DESIGN.md row (eta = tan(lambda)/tan(lambda + phi)) ----------------------
+  // ---- lead screw Tr8x2: docs/design.md row (eta = tan(lambda)/tan(lambda + phi)) ----------------------
   parameter Real lead(unit = "m") = 2e-3 "lead per revolution";
   parameter Real eta_screw(unit = "1") = 0.35 "screw efficiency (self-locking below 0.5)";
   parameter Real v_reg(unit = "m/s") = 5e-6
     "regularisation speed of the friction signs: self-locking creep v_reg atanh(eta_screw/(1 - eta_screw)) = 3 um/s (chosen)";
-  // ---- carriage: DESIGN.md row (chosen) ---------------------------------------------------------
+  // ---- carriage: docs/design.md row (chosen) ---------------------------------------------------------
   parameter Real m_carriage(unit = "kg") = 0.2 "carriage + blade mass";
   parameter Real c_carriage(unit = "N.s/m") = 20 "carriage viscous friction";
   parameter Real F_coulomb(unit = "N") = 1 "carriage Coulomb friction";
@@ -63,7 +63,7 @@ model GearTrain
   final parameter Real mesh_frequency(unit = "Hz") = sqrt(k_mesh / m_eq) / (2 * pi) "mesh mode (about 19 kHz)";
   final parameter Real w_reg(unit = "rad/s") = v_reg * ratio / screw_lever "rotor speed equivalent of v_reg";
 
-  // ---- interface (DESIGN.md FMU contract) ----------------------------------------------------------
+  // ---- interface (docs/design.md FMU contract) ----------------------------------------------------------
   input Real tau(unit = "N.m") "motor torque";
   input Real f(unit = "N") "blade contact force, compressive positive (opposes +x)";
   output Real w(unit = "rad/s", start = 0, fixed = true) "motor shaft speed";
@@ -94,7 +94,7 @@ model GearTrain
   Real mesh_force_compliant(unit = "N") "compliant: spring-damper tooth force (0 in the backlash gap)";
   Real tau_loss(unit = "N.m") "compliant: gear loss on the rotor";
 equation
-  // spur gear pair: time-varying mesh stiffness at tooth frequency (DESIGN.md spur gear pair)
+  // spur gear pair: time-varying mesh stiffness at tooth frequency (docs/design.md spur gear pair)
   mesh_stiffness = k_mesh * (1 + k_variation * cos(z_pinion * phi));
 
   // nut kinematics: rigid chain (quasi-static) or gear side of the compliant mesh
@@ -103,13 +103,13 @@ equation
   v_nut = if mesh_model == 1 then screw_lever * w / ratio else screw_lever * w_gear;
   sgn_v = tanh(v_nut / v_reg);
 
-  // carriage (DESIGN.md carriage row): penalty end stops beyond the travel, viscous and Coulomb friction
+  // carriage (docs/design.md carriage row): penalty end stops beyond the travel, viscous and Coulomb friction
   stop_force = if x_nut > x_max then k_stop * (x_nut - x_max) + d_stop * v_nut
                else if x_nut < x_min then k_stop * (x_nut - x_min) + d_stop * v_nut
                else 0;
   nut_force = f + c_carriage * v_nut + F_coulomb * sgn_v + stop_force;
 
-  // lead screw Tr8x2 (DESIGN.md row): l F + l (1/eta - 1) |F| sgn(v)
+  // lead screw Tr8x2 (docs/design.md row): l F + l (1/eta - 1) |F| sgn(v)
   screw_torque = screw_lever * nut_force + screw_lever * (1 / eta_screw - 1) * abs(nut_force) * sgn_v;
 
   // quasi-static mesh: rigid chain on J_eq, gear loss (1/eta_gear - 1)|tau_pinion| sgn(w)

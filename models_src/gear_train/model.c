@@ -40,7 +40,7 @@ static void evaluate(const ModelVariables *p, const double *s, Eval *e) {
     const double w_reg = p->v_reg * p->ratio / l; /* rotor speed equivalent of v_reg */
     double x_nut, v_nut, sgn_v;
 
-    /* spur gear pair: stiffness varies at tooth frequency (DESIGN.md spur gear pair) */
+    /* spur gear pair: stiffness varies at tooth frequency (docs/design.md spur gear pair) */
     e->k = p->k_mesh * (1.0 + p->k_variation * cos((double)p->z_pinion * phi));
 
     /* nut position and speed: rigid chain (1) or gear states (2) */

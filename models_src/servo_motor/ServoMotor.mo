@@ -1,6 +1,6 @@
 model ServoMotor
   "DC servo motor armature circuit (Maxon RE 25 118743): L di/dt = u_applied - R i - k_emf w, tau = k_t i"
-  // Parameters: DESIGN.md, row "motor: Maxon RE 25 118743" (Maxon datasheet).
+  // Parameters: docs/design.md, row "motor: Maxon RE 25 118743" (Maxon datasheet).
   // Rotor inertia and viscous friction live in GearTrain: the rotor is cut together with the stiff mesh.
   parameter Real R(unit = "Ohm") = 2.18 "armature (terminal) resistance";
   parameter Real L(unit = "H") = 0.238e-3 "armature (terminal) inductance";
